@@ -1,0 +1,1 @@
+"""lfd_ros: Learning from Demonstration for torque-controlled arms."""

@@ -1,0 +1,1 @@
+"""Command-line tools: lfd-learn, lfd-rollout, lfd-experiment."""

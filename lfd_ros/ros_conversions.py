@@ -1,0 +1,88 @@
+"""Message <-> numpy at the ROS boundary (the only place quaternions become x, y, z, w).
+
+Every reader validates and raises ``ValueError`` naming the field, so a node can log
+and drop a malformed message instead of dying on it. Writers fill preallocated
+messages in place (no allocation in 1 kHz loops).
+"""
+import math
+
+import numpy as np
+
+__all__ = ['pose_from_msg', 'fill_pose_msg', 'wrench_from_msg', 'fill_wrench_msg',
+           'stamp_to_sec', 'sec_to_stamp', 'fill_stamp', 'float_array_from_msg']
+
+
+def stamp_to_sec(stamp):
+    """builtin_interfaces/Time -> seconds (float)."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def fill_stamp(stamp, t_sec):
+    """Write ``t_sec`` [s] into a builtin_interfaces/Time in place."""
+    sec = math.floor(t_sec)
+    stamp.sec = int(sec)
+    stamp.nanosec = min(int(round((t_sec - sec) * 1e9)), 999_999_999)
+    return stamp
+
+
+def sec_to_stamp(t_sec):
+    """seconds -> new builtin_interfaces/Time."""
+    from builtin_interfaces.msg import Time
+    return fill_stamp(Time(), t_sec)
+
+
+def pose_from_msg(msg, normalize_tol=1e-3):
+    """geometry_msgs/PoseStamped or Pose -> (position (3,) [m], quaternion (4,) wxyz).
+
+    Raises ValueError on a non-finite field or a zero quaternion; a quaternion whose
+    norm is off by more than ``normalize_tol`` is rejected too (a sender bug), smaller
+    deviations are renormalised.
+    """
+    pose = getattr(msg, 'pose', msg)
+    p, o = pose.position, pose.orientation
+    pos = np.array([p.x, p.y, p.z])
+    quat = np.array([o.w, o.x, o.y, o.z])
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
+        raise ValueError('pose: non-finite position or orientation')
+    n = float(np.linalg.norm(quat))
+    if n < 1e-9:
+        raise ValueError('pose.orientation: zero quaternion')
+    if abs(n - 1.0) > normalize_tol:
+        raise ValueError(f'pose.orientation: quaternion norm {n:.4f}, expected 1')
+    return pos, quat / n
+
+
+def fill_pose_msg(msg, position, quat_wxyz):
+    """Write position [m] and (w, x, y, z) quaternion into a Pose(Stamped) in place."""
+    pose = getattr(msg, 'pose', msg)
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+    o = pose.orientation
+    o.w, o.x, o.y, o.z = (float(v) for v in quat_wxyz)
+    return msg
+
+
+def wrench_from_msg(msg):
+    """geometry_msgs/WrenchStamped or Wrench -> (6,) [fx, fy, fz N, tx, ty, tz Nm]."""
+    w = getattr(msg, 'wrench', msg)
+    out = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
+    if not np.all(np.isfinite(out)):
+        raise ValueError('wrench: non-finite value')
+    return out
+
+
+def fill_wrench_msg(msg, wrench):
+    """Write a (6,) wrench [N, Nm] into a Wrench(Stamped) in place."""
+    w = getattr(msg, 'wrench', msg)
+    w.force.x, w.force.y, w.force.z = float(wrench[0]), float(wrench[1]), float(wrench[2])
+    w.torque.x, w.torque.y, w.torque.z = float(wrench[3]), float(wrench[4]), float(wrench[5])
+    return msg
+
+
+def float_array_from_msg(msg, sizes, field='data'):
+    """std_msgs/Float64MultiArray -> ndarray, checking len(data) is one of ``sizes``."""
+    data = np.asarray(getattr(msg, field), dtype=float)
+    if data.size not in sizes:
+        raise ValueError(f'{field}: {data.size} values, expected {" or ".join(map(str, sizes))}')
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f'{field}: non-finite value')
+    return data

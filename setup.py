@@ -1,0 +1,60 @@
+"""ament_python / pip set-up for lfd_ros (one version number: read from package.xml)."""
+import glob
+import os
+import re
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'lfd_ros'
+HERE = os.path.dirname(os.path.abspath(__file__))
+with open(os.path.join(HERE, 'package.xml'), encoding='utf-8') as f:
+    VERSION = re.search(r'<version>([^<]+)</version>', f.read()).group(1)
+
+setup(
+    name=PACKAGE,
+    version=VERSION,
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={'lfd_ros': ['data/*', 'data/**/*'], 'sim_bridge': ['assets/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        # ROS 2 Jazzy from PyPI wheels (on a real ROS install these come from apt).
+        'ros-jazzy-rclpy',
+        'ros-jazzy-common-interfaces',
+        'ros-jazzy-rmw-fastrtps-cpp',
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'pyyaml',
+        'rosbags>=0.10',
+        'pin>=3.0',
+        'mujoco>=3.1',
+        'example-robot-data>=4.1',
+        'matplotlib>=3.7',
+    ],
+    extras_require={
+        'test': ['pytest>=7', 'pytest-timeout'],
+        'bench': ['dtaidistance', 'movement_primitives'],
+    },
+    zip_safe=True,
+    maintainer='lfd_ros developers',
+    maintainer_email='dev@lfd-ros.org',
+    description='Learning from Demonstration with DMPs and hybrid force/impedance control',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'lfd-learn = lfd_ros.cli.learn:main',
+            'lfd-rollout = lfd_ros.cli.rollout:main',
+            'lfd-experiment = lfd_ros.cli.experiment:main',
+            'lfd_sim = sim_bridge.sim_node:main',
+            'lfd_demonstrator = sim_bridge.demonstrator_node:main',
+            'lfd_recorder = lfd_ros.recorder_node:main',
+            'lfd_learner = lfd_ros.learner_node:main',
+            'lfd_playback = lfd_ros.playback_node:main',
+            'lfd_controller = lfd_ros.controller_node:main',
+        ],
+    },
+)
