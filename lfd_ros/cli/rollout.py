@@ -28,6 +28,8 @@ def build_parser():
                    help='stiffness: variable (27) or a constant level')
     p.add_argument('--t-end', type=float, default=None,
                    help='roll out until this time [s] (default: the duration)')
+    p.add_argument('--plot', metavar='PNG', help='also write a figure: mean demonstration '
+                   '± 95 %% CI, the learned rollout and this one, stiffness')
     return p
 
 
@@ -57,6 +59,13 @@ def _main(argv):
         raise CliError(f'{args.model}: rollout produced non-finite values; not writing '
                        f'{args.output}')
     write_csv(args.output, rep)
+    if args.plot:
+        from lfd_ros.plotting import plot_rollout
+        learned = model.rollout(dt=args.dt, mode=args.mode) if kw or args.duration else rep
+        plot_rollout(model, learned, args.plot, generalised=rep if learned is not rep else None,
+                     title=f'{model.task or "task"}: {model.meta.get("n_demos", "?")} '
+                           f'demonstrations, stiffness {args.mode}')
+        print(f'{PROG}: wrote {args.plot}')
     end = table[-1]
     print(f'{PROG}: wrote {args.output}: {len(rep.t)} samples over {rep.t[-1]:.2f} s; '
           f'final pose x={end[1]:.4f} y={end[2]:.4f} z={end[3]:.4f} m, '

@@ -1,0 +1,148 @@
+"""lfd-learn / lfd-rollout: the command-line contract, end to end, and their error lines."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lfd_ros import quaternion as Q
+from lfd_ros.bag_io import read_demonstrations, write_demonstration
+from lfd_ros.cli import learn as learn_cli
+from lfd_ros.cli import rollout as rollout_cli
+from lfd_ros.model import CSV_COLUMNS, LfDModel
+from lfd_ros.synthetic import watering_demonstrations
+
+EXAMPLES = os.path.join(os.path.dirname(__file__), '..', 'lfd_ros', 'data', 'example_demos',
+                        'watering')
+
+
+def _cli(module, *args):
+    """Run a CLI as a separate process, like a user would; returns (code, stdout, stderr)."""
+    proc = subprocess.run([sys.executable, '-c', f'import {module} as m; m.main()', *args],
+                          capture_output=True, text=True, timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@pytest.fixture(scope='module')
+def example_model(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('model') / 'watering.model')
+    assert learn_cli.main.__module__ == 'lfd_ros.cli.learn'
+    code, stdout, stderr = _cli('lfd_ros.cli.learn', EXAMPLES, '-o', out)
+    assert code == 0, stderr
+    assert os.path.isfile(out)  # exactly the path given, no suffix added
+    return out
+
+
+def _read_csv(path):
+    with open(path, encoding='utf-8') as f:
+        header = f.readline().strip().split(',')
+    return header, np.loadtxt(path, delimiter=',', skiprows=1)
+
+
+def test_learn_and_rollout_defaults(example_model, tmp_path):
+    model = LfDModel.load(example_model)
+    assert model.task == 'watering' and model.meta['n_demos'] == 5
+    assert model.sigma.shape == (len(model.mean), 12)
+    assert len(model.meta['sources']) == 5
+    csv = str(tmp_path / 'r.csv')
+    code, stdout, stderr = _cli('lfd_ros.cli.rollout', example_model, '-o', csv)
+    assert code == 0, stderr
+    header, data = _read_csv(csv)
+    assert header[:20] == list(CSV_COLUMNS)
+    assert data[0, 0] == 0.0
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.01, atol=1e-9)
+    # default rollout reproduces the mean demonstration it learned
+    mean = model.mean
+    pos = np.column_stack([np.interp(data[:, 0], mean.t, mean.position[:, i]) for i in range(3)])
+    assert np.sqrt(np.mean(np.sum((data[:, 1:4] - pos) ** 2, axis=1))) < 2e-3
+    q = np.column_stack([data[:, 7], data[:, 4:7]])
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
+    # stiffness within the (27) bounds, and varying (multi-demo K_var)
+    k = data[:, 14:20]
+    assert np.all(k[:, :3] >= 40 - 1e-9) and np.all(k[:, :3] <= 600 + 1e-9)
+    assert np.all(k[:, 3:] >= 3 - 1e-9) and np.all(k[:, 3:] <= 15 + 1e-9)
+    assert np.ptp(k[:, 0]) > 50.0
+    assert np.all(np.isfinite(data))
+
+
+def test_rollout_generalises_to_new_goal(example_model, tmp_path):
+    model = LfDModel.load(example_model)
+    g = model.dmp.goal_position_ + np.array([0.0, 0.0, 0.15])
+    qg = Q.multiply(Q.quat_from_rotvec([0.0, -np.pi / 16, 0.0]), model.dmp.goal_quaternion_)
+    goal = ','.join(f'{v:.12f}' for v in [*g, *Q.xyzw_from_wxyz(qg)])
+    csv = str(tmp_path / 'g.csv')
+    tau = 1.2 * model.dmp.tau_
+    code, _, stderr = _cli('lfd_ros.cli.rollout', example_model, '-o', csv, '--goal', goal,
+                           '--duration', f'{tau}', '--t-end', f'{tau + 3.0}', '--dt', '0.02')
+    assert code == 0, stderr
+    _, data = _read_csv(csv)
+    np.testing.assert_allclose(data[:, 0][-1], tau + 3.0, atol=1e-9)
+    assert np.linalg.norm(data[-1, 1:4] - g) < 1e-3
+    q_end = np.array([data[-1, 7], *data[-1, 4:7]])
+    assert Q.rotation_angle(q_end, qg) < 5e-3
+
+
+def test_single_demonstration_constant_stiffness(tmp_path):
+    demo = watering_demonstrations(n_demos=1, duration=4.0, seed=3)[0]
+    bag = write_demonstration(str(tmp_path / 'one'), demo, custom_data={'task': 'watering'})
+    out = str(tmp_path / 'one.model')
+    assert learn_cli.main.__module__  # imported: same process is fine for the happy path
+    assert learn_cli.learn_from_paths([bag], out).single_demo
+    model = LfDModel.load(out)
+    rep = model.rollout(dt=0.05)
+    np.testing.assert_allclose(rep.stiffness, np.tile([400, 400, 400, 12, 12, 12], (len(rep.t), 1)))
+
+
+def test_learn_errors_are_one_line(tmp_path):
+    out = str(tmp_path / 'm')
+    cases = [
+        ([str(tmp_path / 'missing')], 'no such file or directory'),
+        ([str(tmp_path)], 'no rosbag2 bag'),
+    ]
+    for args, expected in cases:
+        code, stdout, stderr = _cli('lfd_ros.cli.learn', *args, '-o', out)
+        assert code != 0
+        assert 'Traceback' not in stderr
+        lines = [ln for ln in stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and expected in lines[0] and lines[0].startswith('lfd-learn: error:')
+        assert not os.path.exists(out)
+
+
+def test_rollout_errors_are_one_line(example_model, tmp_path):
+    csv = str(tmp_path / 'x.csv')
+    bad_model = tmp_path / 'bad.model'
+    bad_model.write_text('not a model')
+    cases = [
+        ([str(tmp_path / 'none.model'), '-o', csv], 'no such model file'),
+        ([str(bad_model), '-o', csv], 'not an lfd_ros model file'),
+        ([example_model, '-o', csv, '--goal', '0.5,0,0.4,0,0,0,0'], 'zero quaternion'),
+        ([example_model, '-o', csv, '--goal', '0.5,0,0.4'], 'expected 7'),
+        ([example_model, '-o', csv, '--duration', '-1'], 'expected > 0'),
+    ]
+    for args, expected in cases:
+        code, _, stderr = _cli('lfd_ros.cli.rollout', *args)
+        assert code != 0 and 'Traceback' not in stderr, stderr
+        lines = [ln for ln in stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and expected in lines[0], stderr
+    # a non-unit goal quaternion is a warning, and the rollout still happens
+    code, _, stderr = _cli('lfd_ros.cli.rollout', example_model, '-o', csv, '--goal',
+                           '0.6,0.0,0.45,0,0,0,2')
+    assert code == 0 and 'normalised' in stderr
+    _, data = _read_csv(csv)
+    assert np.all(np.isfinite(data))
+
+
+def test_warnings_for_repaired_bags(tmp_path):
+    demos = watering_demonstrations(n_demos=2, duration=3.0, seed=5)
+    d = demos[1]
+    d.position[40] = np.nan
+    for k, demo in enumerate(demos):
+        write_demonstration(str(tmp_path / 'set' / f'demo_{k:03d}'), demo)
+    out = str(tmp_path / 'm.model')
+    code, _, stderr = _cli('lfd_ros.cli.learn', str(tmp_path / 'set'), '-o', out)
+    assert code == 0, stderr
+    assert 'warning' in stderr and 'demo_001' in stderr
+    model = LfDModel.load(out)
+    assert np.all(np.isfinite(model.sigma)) and np.all(np.isfinite(model.mean.position))
+    assert len(read_demonstrations([str(tmp_path / 'set')])) == 2
