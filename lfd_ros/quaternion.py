@@ -83,15 +83,18 @@ def log(q):
     """Quaternion logarithm (33): ``(theta/2) n`` for unit ``q``, shape ``(..., 3)``.
 
     No sign flip is applied: ``log(-q)`` has norm ``pi - theta/2``. Numerically robust
-    near the identity (uses ``atan2`` rather than ``arccos``).
+    near the identity (uses ``atan2`` rather than ``arccos``) and near ``-1`` (norm -> pi);
+    exactly ``-1`` has no defined direction and gives the zero vector.
     """
     q = np.asarray(q, dtype=float)
     w = q[..., 0]
     v = q[..., 1:]
     vn = np.linalg.norm(v, axis=-1)
     half = np.arctan2(vn, w)  # in [0, pi]
-    # half / vn -> 1/w as vn -> 0 (series of atan2(vn, w)/vn)
-    scale = np.where(vn > _EPS, half / np.maximum(vn, _EPS), 1.0 / np.where(w == 0, 1.0, w))
+    # half / vn -> 1/w as vn -> 0 (series of atan2(vn, w)/vn); that limit holds only for
+    # w > 0: near q = -1 (w < 0) half -> pi and half / vn stays the right scale.
+    series = (vn <= _EPS) & (w > 0.0)
+    scale = np.where(series, 1.0 / np.where(series, w, 1.0), half / np.where(vn > 0.0, vn, 1.0))
     return v * scale[..., None]
 
 
