@@ -1,0 +1,386 @@
+"""Temporal alignment of demonstrations by dynamic time warping (thesis 3.2).
+
+Every demonstration is warped onto the time vector of a base demonstration (Appendix B:
+the first one) with DTW under the multivariate cost (1)-(3):
+
+.. math::
+
+    c(a_n, b_m) = W^P \\|p_a - p_b\\| + W^O d_{rot}(q_a, q_b)
+                + W^F \\|f_a - f_b\\| + W^T \\|\\tau_a - \\tau_b\\|,
+
+    d_{rot}(q_a, q_b) = \\|\\log(q_a * \\bar q_b)\\| \\quad \\text{(sign flipped to the geodesic)}
+
+and the boundary, monotonicity and step-size conditions ((1,0), (0,1), (1,1) steps).
+Samples of the warped demonstration that map to one base time are averaged: positions
+and wrenches arithmetically, quaternions with Markley's method (36), never componentwise.
+
+Why hand-written: the DTW packages on PyPI (dtaidistance, dtw-python) take univariate or
+Euclidean series, not a quaternion geodesic mixed with three Euclidean parts; dtw-python
+accepts a precomputed cost matrix but is slower than the scan below (bench/bench_dtw.py
+measures both in the same run). Pure numpy: no rclpy, no mujoco.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfd_ros import quaternion as quat
+from lfd_ros.demonstration import Demonstration
+
+__all__ = ['DTWWeights', 'cost_matrix', 'dtw', 'align_to', 'align_all']
+
+# Pairwise distances come from one matrix product (Gram form) on centred data. Its rounding
+# error in d^2 is about eps * scale^2 (scale: the largest centred norm), which matters only
+# for d close to 0; entries with d < _REFINE_REL * scale are recomputed from differences,
+# so every entry is accurate to ~1e-10 * scale in its unit.
+_REFINE_REL = 1e-5
+
+@dataclass
+class DTWWeights:
+    """Unit weights of the DTW cost (1), Appendix B defaults.
+
+    Attributes
+    ----------
+    position : float
+        W^P [1/m].
+    orientation : float
+        W^O [1/rad], multiplies the S^3 arc length d_rot (3) (half the rotation angle).
+    force : float
+        W^F [1/N].
+    torque : float
+        W^T [1/Nm].
+    """
+
+    position: float = 1.0
+    orientation: float = 0.11
+    force: float = 0.05
+    torque: float = 0.07
+
+    def __post_init__(self):
+        for name in ('position', 'orientation', 'force', 'torque'):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v < 0.0:
+                raise ValueError(f'DTW weight {name} must be finite and >= 0, got {v}')
+            setattr(self, name, v)
+
+
+def _check_demo(d, what):
+    if len(d) == 0:
+        raise ValueError(f'{d.source or what}: empty demonstration')
+    for name in ('position', 'quaternion', 'wrench'):
+        if not np.all(np.isfinite(getattr(d, name))):
+            raise ValueError(f'{d.source or what}: non-finite values in {name}')
+
+
+def _gram_sq_dist(a, b, out):
+    """``out[n, m] = ||a[n] - b[m]||^2`` for ``a`` (N, k), ``b`` (M, k); returns the scale.
+
+    One BLAS product of augmented vectors ``[-2 a, |a|^2, 1] . [b, 1, |b|^2]``: no
+    (N, M, k) temporary and a single pass over the (N, M) output. The data are centred on
+    a common mean first, which keeps the rounding error relative to their spread.
+    """
+    centre = 0.5 * (a.mean(axis=0) + b.mean(axis=0))
+    a = a - centre
+    b = b - centre
+    na = np.einsum('ij,ij->i', a, a)
+    nb = np.einsum('ij,ij->i', b, b)
+    ones_a = np.ones((a.shape[0], 1))
+    ones_b = np.ones((b.shape[0], 1))
+    np.matmul(np.hstack([-2.0 * a, na[:, None], ones_a]),
+              np.hstack([b, ones_b, nb[:, None]]).T, out=out)
+    np.maximum(out, 0.0, out=out)
+    return float(np.sqrt(na.max() + nb.max()))
+
+
+def _pairwise_norm(a, b, out):
+    """``out[n, m] = ||a[n] - b[m]||`` (2) for ``a`` (N, k), ``b`` (M, k), into ``out``."""
+    scale = _gram_sq_dist(a, b, out)
+    np.sqrt(out, out=out)
+    if scale > 0.0:
+        _refine(out, out < _REFINE_REL * scale, a, b,
+                lambda x, y: np.linalg.norm(x - y, axis=-1))
+    return out
+
+
+def _pairwise_arc(qa, qb, out):
+    """``out[n, m] = quaternion.distance(qa[n], qb[m])`` (3) [rad], into ``out``.
+
+    Unit quaternions with angle phi between them in R^4 have chord
+    ``|qa - qb| = 2 sin(phi/2)`` and ``|qa + qb| = sqrt(4 - |qa - qb|^2)``; the geodesic
+    with the sign flip is ``2 arcsin(min(|qa - qb|, |qa + qb|) / 2)`` in [0, pi/2]. Both
+    sets are first flipped into the hemisphere of ``qa[0]`` so that the chords of nearby
+    orientations are small and come out accurate from the centred Gram form (``arccos`` of
+    the dot product would lose ~1e-8 rad near 0). The rare pairs that are nearly antipodal
+    after the flip are recomputed with :func:`quaternion.distance`.
+    """
+    ref = qa[0]
+    qa = np.where((qa @ ref)[:, None] < 0.0, -qa, qa)
+    qb = np.where((qb @ ref)[:, None] < 0.0, -qb, qb)
+    scale = _gram_sq_dist(qa, qb, out)       # out = chord^2 in [0, 4]
+    np.minimum(out, 4.0, out=out)
+    antipodal = out > 4.0 - (_REFINE_REL * max(scale, 1.0)) ** 2
+    out *= 0.25
+    np.sqrt(out, out=out)                     # sin(phi / 2)
+    small = out < 0.5 * _REFINE_REL * scale
+    np.arcsin(out, out=out)                   # phi / 2 in [0, pi/2]
+    # shortest arc min(phi, pi - phi) = pi/2 - |phi - pi/2|, in place (no temporaries)
+    out -= 0.25 * np.pi
+    np.abs(out, out=out)
+    out *= -2.0
+    out += 0.5 * np.pi
+    small |= antipodal
+    _refine(out, small, qa, qb, quat.distance)
+    return out
+
+
+def _refine(out, small, a, b, exact):
+    """Recompute ``out[small]`` as ``exact(a[n], b[m])`` (a broadcasting distance).
+
+    Few small entries (the usual case: near the warping path) are gathered; when many are
+    small, whole row blocks are recomputed by broadcasting instead, which bounds time and
+    memory.
+    """
+    count = np.count_nonzero(small)
+    if count == 0:
+        return
+    if count <= 64 * (out.shape[0] + out.shape[1]):
+        rows, cols = np.nonzero(small)
+        out[rows, cols] = exact(a[rows], b[cols])
+        return
+    block = max(1, (1 << 18) // out.shape[1])
+    for i0 in range(0, out.shape[0], block):
+        i1 = min(i0 + block, out.shape[0])
+        rows = np.flatnonzero(small[i0:i1].any(axis=1)) + i0
+        if rows.size:
+            out[rows] = np.where(small[rows], exact(a[rows, None], b[None, :]), out[rows])
+
+
+def cost_matrix(a, b, weights=DTWWeights()):
+    """Local DTW cost (1)-(3) of every sample pair of two demonstrations.
+
+    Parameters
+    ----------
+    a : Demonstration
+        First series (N samples), e.g. the base demonstration.
+    b : Demonstration
+        Second series (M samples).
+    weights : DTWWeights
+        W^P [1/m], W^O [1/rad], W^F [1/N], W^T [1/Nm]. A zero weight skips its channel.
+
+    Returns
+    -------
+    cost : ndarray, shape (N, M)
+        ``cost[n, m] = c(a_n, b_m)`` >= 0 (unitless).
+
+    Raises
+    ------
+    ValueError
+        If a demonstration is empty, holds non-finite values or a zero quaternion.
+    """
+    _check_demo(a, 'demonstration a')
+    _check_demo(b, 'demonstration b')
+    n, m = len(a), len(b)
+    cost = np.zeros((n, m))
+    buf = None
+    channels = (
+        (weights.position, a.position, b.position, _pairwise_norm),
+        (weights.orientation, quat.normalize(a.quaternion), quat.normalize(b.quaternion),
+         _pairwise_arc),
+        (weights.force, a.wrench[:, :3], b.wrench[:, :3], _pairwise_norm),
+        (weights.torque, a.wrench[:, 3:], b.wrench[:, 3:], _pairwise_norm),
+    )
+    first = True
+    for w, xa, xb, dist in channels:
+        if w == 0.0:
+            continue
+        if first:  # write the first channel in place: one (N, M) buffer fewer to touch
+            dist(xa, xb, cost)
+            cost *= w
+            first = False
+            continue
+        if buf is None:
+            buf = np.empty((n, m))
+        dist(xa, xb, buf)
+        buf *= w
+        cost += buf
+    return cost
+
+
+def dtw(cost):
+    """Dynamic time warping on a precomputed local cost matrix (3.2, conditions i-iii).
+
+    The accumulated cost obeys
+
+    .. math::
+
+        D_{n,m} = c_{n,m} + \\min(D_{n-1,m}, D_{n-1,m-1}, D_{n,m-1}),
+        \\quad D_{0,0} = c_{0,0}.
+
+    Parameters
+    ----------
+    cost : array-like, shape (N, M)
+        Finite local costs ``c(a_n, b_m)``.
+
+    Returns
+    -------
+    total_cost : float
+        ``D[N-1, M-1]``, the summed local cost along the optimal warping path.
+    path : ndarray of int, shape (L, 2)
+        Index pairs ``(n_l, m_l)`` from ``(0, 0)`` to ``(N-1, M-1)``, both columns
+        non-decreasing, each step one of (1, 0), (0, 1), (1, 1).
+
+    Notes
+    -----
+    Vectorisation choice: a Python loop over the N rows with each row solved by a numpy
+    scan, not an anti-diagonal wavefront. Within row n, with
+    ``u_m = c_{n,m} + min(D_{n-1,m}, D_{n-1,m-1})`` and the prefix sums ``S_m`` of row n of
+    ``c``, the horizontal recursion ``D_{n,m} = min(u_m, c_{n,m} + D_{n,m-1})`` unrolls to
+    ``D_{n,m} = S_m + min_{k<=m}(u_k - S_k)``: one ``cumsum`` and one
+    ``minimum.accumulate`` per row. That is N numpy iterations on contiguous rows, where a
+    wavefront needs N + M - 1 iterations of strided gathers and scatters along diagonals
+    of varying length. The prefix-sum form rounds to ``eps * S_m``, far below any cost
+    difference that matters. Backtracking is an O(N + M) Python loop; on ties it prefers
+    the diagonal step.
+    """
+    c = np.asarray(cost, dtype=float)
+    if c.ndim != 2 or c.shape[0] == 0 or c.shape[1] == 0:
+        raise ValueError(f'dtw: cost must be a non-empty 2-D array, got shape {c.shape}')
+    if not np.all(np.isfinite(c)):
+        raise ValueError('dtw: cost matrix holds non-finite values')
+    acc = np.array(c, dtype=float, copy=True)
+    _accumulate_inplace(acc)
+    return float(acc[-1, -1]), _backtrack(acc)
+
+
+def _accumulate_inplace(acc):
+    """Turn the local cost ``acc`` (N, M) into the accumulated cost D, row by row."""
+    m = acc.shape[1]
+    np.cumsum(acc[0], out=acc[0])
+    u = np.empty(m)
+    s = np.empty(m)
+    for i in range(1, acc.shape[0]):
+        prev = acc[i - 1]
+        row = acc[i]
+        np.cumsum(row, out=s)
+        u[0] = prev[0]
+        np.minimum(prev[1:], prev[:-1], out=u[1:])
+        u += row
+        u -= s
+        np.minimum.accumulate(u, out=row)
+        row += s
+
+
+def _backtrack(acc):
+    """Optimal path through the accumulated cost ``acc`` (N, M), from (0, 0) to the end."""
+    i, j = acc.shape[0] - 1, acc.shape[1] - 1
+    path = [(i, j)]
+    while i > 0 or j > 0:
+        if i == 0:
+            j -= 1
+        elif j == 0:
+            i -= 1
+        else:
+            diag, up, left = acc[i - 1, j - 1], acc[i - 1, j], acc[i, j - 1]
+            if diag <= up and diag <= left:
+                i -= 1
+                j -= 1
+            elif up <= left:
+                i -= 1
+            else:
+                j -= 1
+        path.append((i, j))
+    return np.array(path[::-1], dtype=np.int64)
+
+
+def _group_means(path, demo):
+    """Average the samples of ``demo`` mapped to each base index along ``path``.
+
+    Returns position (N, 3), quaternion (N, 4) and wrench (N, 6), N = path[-1, 0] + 1.
+    """
+    base_idx, demo_idx = path[:, 0], path[:, 1]
+    starts = np.flatnonzero(np.r_[True, base_idx[1:] != base_idx[:-1]])
+    counts = np.diff(np.r_[starts, path.shape[0]])
+    position = np.add.reduceat(demo.position[demo_idx], starts, axis=0) / counts[:, None]
+    wrench = np.add.reduceat(demo.wrench[demo_idx], starts, axis=0) / counts[:, None]
+
+    q_src = quat.normalize(demo.quaternion)
+    q = q_src[demo_idx[starts]]  # groups of one sample: the sample itself
+    multi = np.flatnonzero(counts > 1)
+    if multi.size:
+        # Markley mean (36) of every many-to-one group at once: pad the groups to the
+        # longest one with zero weights (a weight-0 sample adds nothing to C).
+        k = int(counts[multi].max())
+        offs = np.arange(k)
+        mask = offs[None, :] < counts[multi, None]
+        rows = np.where(mask, starts[multi, None] + offs[None, :], starts[multi, None])
+        q[multi] = quat.markley_mean(q_src[demo_idx[rows]], weights=mask.astype(float))
+    q = quat.make_continuous(q)
+    if np.dot(q[0], q_src[0]) < 0.0:  # keep the demonstration's own hemisphere
+        q = -q
+    return position, q, wrench
+
+
+def align_to(base, demo, weights=DTWWeights()):
+    """Warp ``demo`` onto the time vector of ``base`` by DTW (3.2).
+
+    Parameters
+    ----------
+    base : Demonstration
+        The reference series A (N samples); its ``t`` [s] becomes the output's ``t``.
+    demo : Demonstration
+        The series B (M samples) to warp.
+    weights : DTWWeights
+        Cost weights of (1).
+
+    Returns
+    -------
+    aligned : Demonstration
+        N samples: for every base index the mean of the ``demo`` samples that the optimal
+        path maps to it (positions and wrenches arithmetic mean, quaternions Markley mean
+        (36), then made sign-continuous in the hemisphere of ``demo``'s first sample).
+        ``source`` is ``demo.source``; ``meta`` is a copy of ``demo.meta`` plus
+        ``dtw_cost`` (float) and ``path`` (ndarray (L, 2), base index, demo index).
+    """
+    acc = cost_matrix(base, demo, weights)  # finite by construction
+    _accumulate_inplace(acc)                 # = dtw(cost), without a second (N, M) array
+    total, path = float(acc[-1, -1]), _backtrack(acc)
+    del acc
+    position, q, wrench = _group_means(path, demo)
+    meta = dict(demo.meta)
+    meta.update(dtw_cost=total, path=path, base_source=base.source)
+    return Demonstration(t=base.t.copy(), position=position, quaternion=q, wrench=wrench,
+                         source=demo.source, meta=meta)
+
+
+def align_all(demos, base=0, weights=DTWWeights()):
+    """Align every demonstration to ``demos[base]`` (3.2; Appendix B: base = first).
+
+    Parameters
+    ----------
+    demos : list of Demonstration
+        At least one demonstration.
+    base : int
+        Index of the base demonstration, ``0 <= base < len(demos)``.
+    weights : DTWWeights
+        Cost weights of (1).
+
+    Returns
+    -------
+    aligned : list of Demonstration
+        Same order as ``demos``; all share ``demos[base].t``. The base itself is returned
+        unchanged (the same object).
+
+    Raises
+    ------
+    ValueError
+        If ``demos`` is empty or ``base`` is not a valid index.
+    """
+    demos = list(demos)
+    if not demos:
+        raise ValueError('align_all: no demonstrations given')
+    if isinstance(base, (bool, np.bool_)) or not isinstance(base, (int, np.integer)):
+        raise ValueError(f'align_all: base must be an integer index, got {base!r}')
+    if not 0 <= base < len(demos):
+        raise ValueError(f'align_all: base index {base} out of range for {len(demos)} '
+                         f'demonstrations (valid: 0..{len(demos) - 1})')
+    ref = demos[base]
+    return [d if i == base else align_to(ref, d, weights) for i, d in enumerate(demos)]
