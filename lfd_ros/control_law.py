@@ -1,0 +1,744 @@
+"""Hybrid force / variable-impedance Cartesian torque control law (thesis 3.5-3.6, (22)-(27)).
+
+Pure numpy: the caller (``controller_node``, or a test with Pinocchio as the plant) passes
+the robot's Jacobian, mass matrix and non-linear terms as arrays; nothing here imports
+rclpy, MuJoCo or Pinocchio.
+
+The law, in this package's sign convention (SPEC.md: every wrench is the wrench the *tool
+exerts on the environment*, so the thesis' minus signs of (23), (25), (26) disappear)::
+
+    tau = J^T [ (I - S) F_imp + S F_f ] + tau_comp + N^T tau_0                 (25)
+    F_imp = [ K_p (x_d - x) ; K_o r(q_d * conj(q)) ] - D(K, Lambda) J dq        (24)
+    F_f   = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt  - D_f J dq          (26)
+    tau_0 = K_n (q_n - q) - D_n N dq,   N^T = I - J^T Lambda J M^-1,  N dq = dq - J# J dq
+
+Design decisions (each says *why*):
+
+Orientation error
+    ``r = 2 log(q_d * conj(q))`` with the shortest-arc sign flip, i.e. the *rotation
+    vector* [rad] of the rotation from the current to the desired orientation, in base
+    axes (left product). (24) writes ``log(.)`` (the half-angle vector); with the full
+    rotation vector the rotational stiffness keeps its unit Nm/rad and the thesis'
+    K^O values (3..15 Nm/rad) mean what they say.
+Damping ("double diagonalisation", Albu-Schaeffer et al. 2003)
+    The linearised closed loop is ``Lambda(q) e'' + D e' + K e = 0`` with the task-space
+    inertia ``Lambda = (J M^-1 J^T)^-1``, which on a Panda is far from diagonal and
+    changes with q. With ``Lambda = L L^T`` (any factor), ``D = 2 zeta L sqrt(L^-1 K L^-T) L^T``
+    makes every modal coordinate of that loop exactly critically damped (zeta = 1) at the
+    current q, for a full symmetric K. The simpler ``2 zeta sqrt(K_ii Lambda_ii)`` ignores
+    the translation/rotation coupling in Lambda and over/under-damps the coupled modes.
+    It costs one Cholesky, one 6x6 inverse and one 6x6 eigh per tick.
+Passivity of stiffness changes: an energy tank (Ferraguti et al. 2013)
+    Raising K by dK while the spring is stretched by e injects ``0.5 e^T dK e`` into the
+    loop; a variable-stiffness schedule can pump energy (the thesis lists its missing
+    stability guarantee as a limitation). A rate limit on K only bounds this injection
+    per second, it does not bound it in total. The tank stores the energy the damper
+    dissipates (``dt * v^T D v``, capped at ``tank_max``) and each stiffness increase must
+    be paid from it; when the tank cannot pay, the change is scaled down so the tank
+    stays at ``tank_min``. Decreases refund the released spring energy. Hence the energy
+    of robot + springs + tank never grows through stiffness changes, whatever schedule
+    the playback sends; when the error is small (normal tracking) changes cost ~nothing
+    and pass unmodified.
+Null space (dynamically consistent)
+    ``N^T = I - J^T J#^T`` with ``J# = M^-1 J^T Lambda``: the posture torque produces no
+    task-space acceleration and no task-space force in statics (``J#^T N^T = 0``), so it
+    does not disturb the force-controlled axis; the simple pseudo-inverse would leak the
+    posture torque into the contact force. The posture damper acts on the null-space
+    velocity ``N dq`` only: ``-N^T D_n N dq`` never produces power, whereas the projected
+    ``-N^T D_n dq`` can feed energy into the task-space motion (seen in the passivity test).
+Force axes
+    The force-controlled axes get no spring, but optional damping ``D_f`` (default 0, as
+    (25)): without it the arm accelerates freely along S until contact.
+Safety
+    Per-joint torque rate limit (``rate * dt``) and then magnitude saturation; a
+    non-finite input or result never reaches the output: the command falls back to the
+    gravity torque (then to the previous command, then to zero) and is counted.
+"""
+import math
+
+import numpy as np
+
+__all__ = [
+    'TORQUE_LIMITS_PANDA', 'TORQUE_RATE_LIMIT_PANDA',
+    'orientation_error', 'task_space_inertia', 'critical_damping', 'nullspace_torque',
+    'limit_torque', 'stiffness_matrix', 'selection_matrix',
+    'LowPassFilter', 'ForcePI', 'EnergyTank', 'VectorInterpolator',
+    'QuaternionInterpolator', 'ControlOutput', 'HybridForceImpedanceLaw',
+]
+
+#: Franka Panda joint torque limits [Nm] (used when the caller gives none).
+TORQUE_LIMITS_PANDA = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+#: Franka Panda joint torque rate limit [Nm/s].
+TORQUE_RATE_LIMIT_PANDA = 1000.0
+
+
+# ---------------------------------------------------------------------------------------
+# Pure functions
+# ---------------------------------------------------------------------------------------
+
+def orientation_error(quat_d, quat, out=None):
+    """Rotation vector of ``q_d * conj(q)`` [rad], shortest arc, base axes (24).
+
+    Parameters
+    ----------
+    quat_d, quat : array-like, shape (4,)
+        Desired and current orientation, unit quaternions (w, x, y, z).
+    out : ndarray, shape (3,), optional
+        Preallocated output.
+
+    Returns
+    -------
+    r : ndarray, shape (3,)
+        ``theta n`` with ``theta`` in [0, pi]: rotating the current orientation by ``r``
+        (about base axes) gives the desired one. Full angle, not the half angle of
+        ``log`` (see the module docstring).
+    """
+    if out is None:
+        out = np.empty(3)
+    w1, x1, y1, z1 = float(quat_d[0]), float(quat_d[1]), float(quat_d[2]), float(quat_d[3])
+    w2, x2, y2, z2 = float(quat[0]), -float(quat[1]), -float(quat[2]), -float(quat[3])
+    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    x = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    y = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    z = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+    if w < 0.0:  # shortest arc: q and -q are the same rotation
+        w, x, y, z = -w, -x, -y, -z
+    vn = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * math.atan2(vn, w) / vn if vn > 1e-12 else 2.0 / max(w, 1e-12)
+    out[0], out[1], out[2] = x * scale, y * scale, z * scale
+    return out
+
+
+def task_space_inertia(jacobian, mass_matrix, regularization=1e-6):
+    """Task-space inertia ``Lambda = (J M^-1 J^T)^-1`` and its factors.
+
+    Parameters
+    ----------
+    jacobian : ndarray, shape (6, n)
+        TCP Jacobian (rows v [m/s] then omega [rad/s], base axes).
+    mass_matrix : ndarray, shape (n, n)
+        Joint-space inertia M(q) [kg m^2].
+    regularization : float
+        Added to the diagonal of ``J M^-1 J^T`` so that Lambda stays bounded near
+        kinematic singularities.
+
+    Returns
+    -------
+    lam : ndarray, shape (6, 6)
+        Lambda [kg, kg m, kg m^2 blocks].
+    minv_jt : ndarray, shape (n, 6)
+        ``M^-1 J^T``.
+    r_inv : ndarray, shape (6, 6)
+        ``R^-1`` where ``R R^T = J M^-1 J^T`` (Cholesky), so ``Lambda = R^-T R^-1``.
+    """
+    minv_jt = np.linalg.solve(mass_matrix, jacobian.T)
+    a = jacobian @ minv_jt
+    a.flat[::7] += regularization
+    r_inv = np.linalg.inv(np.linalg.cholesky(a))
+    lam = r_inv.T @ r_inv
+    return lam, minv_jt, r_inv
+
+
+def critical_damping(stiffness, r_inv, zeta=1.0):
+    """Damping matrix by double diagonalisation of (Lambda, K) (Albu-Schaeffer et al. 2003).
+
+    Parameters
+    ----------
+    stiffness : ndarray, shape (6, 6)
+        Symmetric positive semi-definite stiffness K [N/m, Nm/rad].
+    r_inv : ndarray, shape (6, 6)
+        From :func:`task_space_inertia`: ``Lambda = R^-T R^-1``.
+    zeta : float
+        Damping ratio of every mode (1 = critical).
+
+    Returns
+    -------
+    d : ndarray, shape (6, 6)
+        ``D = 2 zeta L sqrt(L^-1 K L^-T) L^T`` with ``L = R^-T`` (so ``Lambda = L L^T``).
+
+    Notes
+    -----
+    With ``B = R^T K R = L^-1 K L^-T = U diag(w) U^T`` the modal coordinates
+    ``z = U^T L^T e`` obey ``z_i'' + 2 zeta sqrt(w_i) z_i' + w_i z_i = 0``.
+    """
+    r = np.linalg.inv(r_inv)
+    b = r.T @ stiffness @ r
+    w, u = np.linalg.eigh(b)
+    np.maximum(w, 0.0, out=w)
+    sqrt_b = (u * np.sqrt(w)) @ u.T
+    return (2.0 * zeta) * (r_inv.T @ sqrt_b @ r_inv)
+
+
+def nullspace_torque(tau0, jacobian, minv_jt, lam, out=None):
+    """Project a posture torque into the dynamically consistent null space.
+
+    ``N^T tau0 = tau0 - J^T Lambda J M^-1 tau0`` (Khatib 1987).
+
+    Parameters
+    ----------
+    tau0 : ndarray, shape (n,)
+        Posture torque [Nm].
+    jacobian : ndarray, shape (6, n)
+    minv_jt : ndarray, shape (n, 6)
+        ``M^-1 J^T`` (``J M^-1 = minv_jt.T`` as M is symmetric).
+    lam : ndarray, shape (6, 6)
+        Task-space inertia.
+    """
+    f = lam @ (minv_jt.T @ tau0)
+    res = tau0 - jacobian.T @ f
+    if out is None:
+        return res
+    out[:] = res
+    return out
+
+
+def limit_torque(tau, tau_prev, limits, max_step, out=None):
+    """Torque rate limit, then magnitude saturation, per joint.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (n,)
+        Desired torque [Nm].
+    tau_prev : ndarray, shape (n,)
+        Previous command [Nm].
+    limits : ndarray, shape (n,)
+        Magnitude limits [Nm] (87, 87, 87, 87, 12, 12, 12 on a Panda).
+    max_step : float
+        Largest change per tick [Nm] (rate limit [Nm/s] times tick [s]).
+    out : ndarray, shape (n,), optional
+
+    Returns
+    -------
+    tau_limited : ndarray, shape (n,)
+    n_limited : int
+        Number of joints whose torque was changed by either limit.
+    """
+    if out is None:
+        out = np.empty_like(tau)
+    np.clip(tau, tau_prev - max_step, tau_prev + max_step, out=out)
+    np.clip(out, -limits, limits, out=out)
+    return out, int(np.count_nonzero(out != tau))
+
+
+def stiffness_matrix(values, max_translational=None, max_rotational=None, tol=1e-9):
+    """Validate a stiffness setpoint: 6 diagonal values or a full 6x6 (36 values, row major).
+
+    Parameters
+    ----------
+    values : array-like, shape (6,) or (36,) or (6, 6)
+        [N/m x3, Nm/rad x3] on the diagonal.
+    max_translational, max_rotational : float, optional
+        Upper bounds [N/m], [Nm/rad] of the diagonal entries.
+    tol : float
+        Tolerance of the symmetry and positive-semi-definiteness checks (relative to
+        the largest entry).
+
+    Returns
+    -------
+    k : ndarray, shape (6, 6)
+
+    Raises
+    ------
+    ValueError
+        Wrong size, non-finite, negative, asymmetric, indefinite or above the bounds.
+    """
+    v = np.asarray(values, dtype=float)
+    if v.size == 6:
+        k = np.diag(v.ravel())
+    elif v.size == 36:
+        k = v.reshape(6, 6).copy()
+    else:
+        raise ValueError(f'stiffness: {v.size} values, expected 6 or 36')
+    if not np.all(np.isfinite(k)):
+        raise ValueError('stiffness: non-finite value')
+    scale = max(float(np.max(np.abs(k))), 1.0)
+    if np.max(np.abs(k - k.T)) > tol * scale:
+        raise ValueError('stiffness: 6x6 matrix is not symmetric')
+    k = 0.5 * (k + k.T)
+    if np.min(np.linalg.eigvalsh(k)) < -tol * scale:
+        raise ValueError('stiffness: not positive semi-definite')
+    d = np.diag(k)
+    if max_translational is not None and np.any(d[:3] > max_translational):
+        raise ValueError(f'stiffness: translational value above {max_translational} N/m')
+    if max_rotational is not None and np.any(d[3:] > max_rotational):
+        raise ValueError(f'stiffness: rotational value above {max_rotational} Nm/rad')
+    return k
+
+
+def selection_matrix(flags):
+    """Diagonal selection matrix S (25) from 6 flags (1 = force-controlled axis).
+
+    Returns the flags as a float vector ``(6,)`` of 0/1 (S = diag of it).
+    """
+    s = np.asarray(flags, dtype=float).ravel()
+    if s.size != 6 or not np.all((s == 0.0) | (s == 1.0)):
+        raise ValueError(f'selection: expected 6 flags of 0 or 1, got {flags!r}')
+    return s
+
+
+# ---------------------------------------------------------------------------------------
+# Small stateful pieces
+# ---------------------------------------------------------------------------------------
+
+class LowPassFilter:
+    """First-order low-pass ``y += a (x - y)``, ``a = dt / (dt + 1/(2 pi f_c))``.
+
+    Parameters
+    ----------
+    dim : int
+    cutoff : float
+        Cut-off frequency [Hz]; ``<= 0`` or ``inf`` disables the filter.
+    """
+
+    def __init__(self, dim, cutoff):
+        self.cutoff = float(cutoff)
+        self.y = np.zeros(dim)
+        self.initialized = False
+
+    def reset(self, value=None):
+        self.y[:] = 0.0 if value is None else value
+        self.initialized = value is not None
+
+    def update(self, x, dt):
+        """Filter one sample ``x`` (dim,) taken ``dt`` [s] after the previous one."""
+        if not self.initialized or self.cutoff <= 0.0 or not math.isfinite(self.cutoff):
+            self.y[:] = x
+            self.initialized = True
+            return self.y
+        a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff))
+        self.y += a * (x - self.y)
+        return self.y
+
+
+class ForcePI:
+    """PI force feedback of (26) on the selected axes, with anti-windup.
+
+    ``F_f = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt`` (our sign convention: both
+    wrenches are exerted by the tool on the environment). Anti-windup: the integral is
+    clamped to ``+-integral_limit`` [N, Nm] and frozen (conditional integration) on a
+    tick whose previous command was torque-saturated.
+
+    Parameters
+    ----------
+    kp : array-like, shape (6,)
+        Proportional gains [-].
+    ki : array-like, shape (6,)
+        Integral gains [1/s].
+    integral_limit : array-like, shape (6,)
+        Bound of ``K_I int(.)`` [N, Nm].
+    """
+
+    def __init__(self, kp, ki, integral_limit):
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (6,)).copy()
+        self.ki = np.broadcast_to(np.asarray(ki, dtype=float), (6,)).copy()
+        self.integral_limit = np.broadcast_to(
+            np.asarray(integral_limit, dtype=float), (6,)).copy()
+        self.integral = np.zeros(6)   # K_I int(F_d - F_m) dt [N, Nm]
+        self._err = np.zeros(6)
+        self.out = np.zeros(6)
+
+    def reset(self):
+        self.integral[:] = 0.0
+
+    def update(self, wrench_d, wrench_meas, selection, dt, freeze=False):
+        """One tick; returns ``F_f`` (6,) (a view of an internal buffer, on S axes only)."""
+        np.subtract(wrench_d, wrench_meas, out=self._err)
+        self._err *= selection
+        if not freeze:
+            self.integral += (self.ki * dt) * self._err
+            np.clip(self.integral, -self.integral_limit, self.integral_limit,
+                    out=self.integral)
+        np.multiply(self.kp, self._err, out=self.out)
+        self.out += wrench_d
+        self.out += self.integral
+        self.out *= selection
+        return self.out
+
+
+class EnergyTank:
+    """Energy tank that keeps stiffness changes passive (Ferraguti et al. 2013).
+
+    Parameters
+    ----------
+    initial, maximum, minimum : float
+        Tank energy at start, its cap and its floor [J].
+
+    Attributes
+    ----------
+    energy : float
+        Current tank energy [J].
+    n_scaled : int
+        Ticks on which a stiffness increase was scaled down for lack of energy.
+    """
+
+    def __init__(self, initial=0.5, maximum=1.0, minimum=0.01):
+        if not 0.0 <= minimum <= initial <= maximum:
+            raise ValueError('energy tank: need 0 <= minimum <= initial <= maximum')
+        self.initial, self.maximum, self.minimum = float(initial), float(maximum), float(minimum)
+        self.energy = self.initial
+        self.n_scaled = 0
+        self._dk = np.zeros((6, 6))
+        self._ke = np.zeros(6)
+
+    def reset(self):
+        self.energy = self.initial
+
+    def harvest(self, dissipated):
+        """Add dissipated energy [J] (``dt v^T D v``), capped at ``maximum``."""
+        self.energy = min(self.energy + max(dissipated, 0.0), self.maximum)
+
+    def apply(self, k_current, k_request, error):
+        """Move ``k_current`` (6,6) towards ``k_request`` in place as far as the tank pays.
+
+        ``error`` (6,) is the spring elongation ``[x_d - x; r]`` on the impedance axes.
+        The change costs ``0.5 e^T (K_new - K) e`` [J]; a negative cost is refunded.
+        Returns the fraction of the requested change that was applied, in [0, 1].
+        """
+        np.subtract(k_request, k_current, out=self._dk)
+        np.dot(self._dk, error, out=self._ke)
+        cost = 0.5 * float(np.dot(error, self._ke))
+        if cost <= 0.0:
+            k_current[:] = k_request
+            self.energy = min(self.energy - cost, self.maximum)
+            return 1.0
+        available = self.energy - self.minimum
+        if cost <= available:
+            k_current[:] = k_request
+            self.energy -= cost
+            return 1.0
+        frac = max(available, 0.0) / cost
+        self._dk *= frac
+        k_current += self._dk
+        self.energy -= frac * cost
+        self.n_scaled += 1
+        return frac
+
+
+class VectorInterpolator:
+    """Renders a smooth reference from setpoints that arrive at >= 100 Hz.
+
+    Each new setpoint starts a linear ramp *from the currently rendered value* to the
+    new setpoint, over one estimated setpoint period (an exponential average of the
+    arrival intervals, clipped to ``[min_period, max_period]``). The reference is thus
+    continuous, reaches each setpoint one period after it arrived (one period of
+    delay, no extrapolation overshoot), and tolerates arrival jitter.
+
+    Parameters
+    ----------
+    shape : tuple
+        Shape of one value.
+    min_period, max_period : float
+        Bounds of the ramp duration [s].
+    """
+
+    def __init__(self, shape, min_period=0.001, max_period=0.05, initial_period=0.01):
+        self.value = np.zeros(shape)      # rendered value at the last sample()
+        self.start = np.zeros(shape)
+        self.target = np.zeros(shape)
+        self.min_period, self.max_period = float(min_period), float(max_period)
+        self.period = float(initial_period)
+        self.t_start = 0.0
+        self.t_last = None                # arrival time of the latest setpoint [s]
+        self.valid = False
+
+    def reset(self, value):
+        """Jump to ``value`` and stay there (no ramp)."""
+        self.value[...] = value
+        self.start[...] = value
+        self.target[...] = value
+        self.valid = True
+
+    def push(self, t, value):
+        """A new setpoint ``value`` arrived at time ``t`` [s]."""
+        if self.t_last is not None:
+            dt = t - self.t_last
+            if dt > 0.0:
+                self.period += 0.2 * (min(max(dt, self.min_period), self.max_period)
+                                      - self.period)
+        self.t_last = t
+        if not self.valid:
+            self.reset(value)
+        else:
+            self._blend(t)
+            self.start[...] = self.value
+            self.target[...] = value
+        self.t_start = t
+
+    def _alpha(self, t):
+        return min(max((t - self.t_start) / self.period, 0.0), 1.0)
+
+    def _blend(self, t):
+        a = self._alpha(t)
+        np.subtract(self.target, self.start, out=self.value)
+        self.value *= a
+        self.value += self.start
+
+    def sample(self, t):
+        """Rendered value at time ``t`` [s] (a view of an internal buffer)."""
+        self._blend(t)
+        return self.value
+
+
+class QuaternionInterpolator(VectorInterpolator):
+    """:class:`VectorInterpolator` for unit quaternions (w, x, y, z): slerp ramps."""
+
+    def __init__(self, **kwargs):
+        super().__init__((4,), **kwargs)
+        self.value[0] = self.start[0] = self.target[0] = 1.0
+        self._omega = 0.0
+        self._sin = 0.0
+
+    def reset(self, value):
+        super().reset(value)
+        self._omega = 0.0
+
+    def push(self, t, value):
+        super().push(t, value)
+        # shortest arc from start to target; fixed for the duration of this ramp
+        if float(np.dot(self.start, self.target)) < 0.0:
+            self.target *= -1.0
+        dot = min(abs(float(np.dot(self.start, self.target))), 1.0)
+        self._omega = math.acos(dot)
+        self._sin = math.sin(self._omega)
+
+    def _blend(self, t):
+        a = self._alpha(t)
+        if self._sin < 1e-9:
+            np.subtract(self.target, self.start, out=self.value)
+            self.value *= a
+            self.value += self.start
+        else:
+            ca = math.sin((1.0 - a) * self._omega) / self._sin
+            cb = math.sin(a * self._omega) / self._sin
+            np.multiply(self.start, ca, out=self.value)
+            self.value += cb * self.target
+        self.value /= math.sqrt(float(np.dot(self.value, self.value)))
+
+
+# ---------------------------------------------------------------------------------------
+# The law
+# ---------------------------------------------------------------------------------------
+
+class ControlOutput:
+    """Diagnostics of the last :meth:`HybridForceImpedanceLaw.compute` call."""
+
+    __slots__ = ('n_limited', 'nonfinite', 'saturated', 'tank_fraction')
+
+    def __init__(self):
+        self.n_limited = 0
+        self.nonfinite = False
+        self.saturated = False
+        self.tank_fraction = 1.0
+
+
+class HybridForceImpedanceLaw:
+    """The hybrid force / variable-impedance torque law (25)-(26) with its safety layer.
+
+    Stateful only where the law needs memory (force filter, PI integral, energy tank,
+    current stiffness, previous command); every per-tick buffer is preallocated.
+
+    Parameters
+    ----------
+    n_joints : int
+    selection : array-like, shape (6,)
+        S flags (1 = force-controlled axis) in (x, y, z, rx, ry, rz), base axes.
+    stiffness : array-like, shape (6,) or (6, 6)
+        Initial stiffness K [N/m, Nm/rad].
+    damping_ratio : float
+        zeta of :func:`critical_damping`.
+    force_damping : array-like, shape (6,)
+        Damping D_f on the force-controlled axes [Ns/m, Nms/rad].
+    force_kp, force_ki, force_integral_limit : array-like, shape (6,)
+        PI force feedback (26), see :class:`ForcePI`. Gains 0 = feed-forward only.
+    force_filter_cutoff : float
+        Low-pass cut-off of the measured wrench [Hz] (<= 0: none).
+    nullspace_stiffness, nullspace_damping : float or array-like, shape (n,)
+        K_n [Nm/rad], D_n [Nms/rad] of the posture term.
+    q_nullspace : array-like, shape (n,)
+        Posture the null-space term pulls towards [rad].
+    torque_limits : array-like, shape (n,)
+        [Nm].
+    torque_rate_limit : float
+        [Nm/s].
+    coriolis_compensation : bool
+        ``tau_comp = C dq + g`` (True) or ``g`` only.
+    tank_initial, tank_max, tank_min : float
+        Energy tank [J] (:class:`EnergyTank`). ``tank_max = inf`` with a huge initial
+        energy effectively disables it.
+    regularization : float
+        See :func:`task_space_inertia`.
+    """
+
+    def __init__(self, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
+                 stiffness=(400.0, 400.0, 400.0, 12.0, 12.0, 12.0), damping_ratio=1.0,
+                 force_damping=0.0, force_kp=0.0, force_ki=0.0, force_integral_limit=10.0,
+                 force_filter_cutoff=50.0, nullspace_stiffness=5.0, nullspace_damping=None,
+                 q_nullspace=None, torque_limits=TORQUE_LIMITS_PANDA,
+                 torque_rate_limit=TORQUE_RATE_LIMIT_PANDA, coriolis_compensation=True,
+                 tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6):
+        n = int(n_joints)
+        self.n = n
+        self.s = selection_matrix(selection)
+        self.p = 1.0 - self.s
+        self.k = stiffness_matrix(stiffness)
+        self.zeta = float(damping_ratio)
+        self.force_damping = np.broadcast_to(np.asarray(force_damping, float), (6,)).copy()
+        self.force_pi = ForcePI(force_kp, force_ki, force_integral_limit)
+        self.force_filter = LowPassFilter(6, force_filter_cutoff)
+        self.kn = np.broadcast_to(np.asarray(nullspace_stiffness, float), (n,)).copy()
+        if nullspace_damping is None:
+            nullspace_damping = 2.0 * np.sqrt(self.kn) * 0.5   # rough: link inertia ~0.25
+        self.dn = np.broadcast_to(np.asarray(nullspace_damping, float), (n,)).copy()
+        self.q_null = (np.zeros(n) if q_nullspace is None
+                       else np.asarray(q_nullspace, float).reshape(n).copy())
+        self.torque_limits = np.broadcast_to(np.asarray(torque_limits, float), (n,)).copy()
+        self.torque_rate_limit = float(torque_rate_limit)
+        self.coriolis_compensation = bool(coriolis_compensation)
+        self.tank = EnergyTank(tank_initial, tank_max, tank_min)
+        self.regularization = float(regularization)
+        # state
+        self.tau_prev = np.zeros(n)
+        self.has_prev = False
+        self.last = ControlOutput()
+        self.n_nonfinite = 0
+        self.n_saturated = 0
+        # buffers
+        self.tau = np.zeros(n)
+        self._tau_raw = np.zeros(n)
+        self._err = np.zeros(6)
+        self._vel = np.zeros(6)
+        self._wrench = np.zeros(6)
+        self._tau0 = np.zeros(n)
+        self._kp = np.zeros((6, 6))
+        self._pp = np.outer(self.p, self.p)
+        self.damping = np.zeros((6, 6))   # last D (6,6), diagnostics
+
+    # -- configuration ------------------------------------------------------------------
+    def set_selection(self, selection):
+        self.s = selection_matrix(selection)
+        self.p = 1.0 - self.s
+        self._pp = np.outer(self.p, self.p)
+        self.force_pi.reset()
+
+    def reset(self, tau_init=None, stiffness=None):
+        """Forget the force integral and filter; start the rate limiter from ``tau_init``."""
+        self.force_pi.reset()
+        self.force_filter.reset()
+        self.tank.reset()
+        if stiffness is not None:
+            self.k[:] = stiffness_matrix(stiffness)
+        if tau_init is None:
+            self.has_prev = False
+        else:
+            self.tau_prev[:] = tau_init
+            self.has_prev = True
+
+    # -- the law ------------------------------------------------------------------------
+    def compute(self, q, dq, jacobian, mass_matrix, nonlinear, gravity, position, quaternion,
+                position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas, dt):
+        """One control tick: joint torque command (25)-(26), limited.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (n,)
+            Joint positions [rad] and velocities [rad/s].
+        jacobian : ndarray, shape (6, n)
+            TCP Jacobian, rows (v, omega), base axes (Pinocchio LOCAL_WORLD_ALIGNED).
+        mass_matrix : ndarray, shape (n, n)
+            M(q) [kg m^2].
+        nonlinear : ndarray, shape (n,)
+            ``C(q, dq) dq + g(q)`` [Nm].
+        gravity : ndarray, shape (n,)
+            ``g(q)`` [Nm].
+        position, quaternion : ndarray, shape (3,), (4,)
+            Current TCP pose in base [m], (w, x, y, z).
+        position_d, quaternion_d : ndarray, shape (3,), (4,)
+            Desired TCP pose.
+        wrench_d : ndarray, shape (6,)
+            Desired wrench the tool exerts on the environment [N, Nm] (used on S axes).
+        stiffness_d : ndarray, shape (6, 6)
+            Requested stiffness [N/m, Nm/rad]; reached through the energy tank.
+        wrench_meas : ndarray, shape (6,)
+            Measured wrench, same convention as ``wrench_d`` [N, Nm].
+        dt : float
+            Time since the previous tick [s].
+
+        Returns
+        -------
+        tau : ndarray, shape (n,)
+            Joint torques [Nm], always finite; an internal buffer (copy to keep).
+            Diagnostics of the tick are in :attr:`last`.
+        """
+        last = self.last
+        last.nonfinite = False
+        try:
+            self._compute_raw(q, dq, jacobian, mass_matrix, nonlinear, gravity, position,
+                              quaternion, position_d, quaternion_d, wrench_d, stiffness_d,
+                              wrench_meas, dt)
+            ok = bool(np.all(np.isfinite(self._tau_raw)))
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            ok = False
+        if not ok:
+            # hold: gravity compensation only, else the previous command, else zero
+            last.nonfinite = True
+            self.n_nonfinite += 1
+            self.force_pi.reset()
+            g = np.asarray(gravity, dtype=float)
+            if g.shape == (self.n,) and np.all(np.isfinite(g)):
+                self._tau_raw[:] = g
+            else:
+                self._tau_raw[:] = self.tau_prev if self.has_prev else 0.0
+        if not self.has_prev:
+            g = np.asarray(gravity, dtype=float)
+            self.tau_prev[:] = g if np.all(np.isfinite(g)) else 0.0
+            self.has_prev = True
+        step = self.torque_rate_limit * dt
+        _, n_lim = limit_torque(self._tau_raw, self.tau_prev, self.torque_limits, step,
+                                out=self.tau)
+        last.n_limited = n_lim
+        last.saturated = n_lim > 0
+        if n_lim:
+            self.n_saturated += 1
+        self.tau_prev[:] = self.tau
+        return self.tau
+
+    def _compute_raw(self, q, dq, jacobian, mass_matrix, nonlinear, gravity, position,
+                     quaternion, position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas,
+                     dt):
+        err, vel, w = self._err, self._vel, self._wrench
+        # (24): spring elongation and TCP twist (J dq)
+        np.subtract(position_d, position, out=err[:3])
+        orientation_error(quaternion_d, quaternion, out=err[3:])
+        err *= self.p
+        np.dot(jacobian, dq, out=vel)
+        # stiffness: requested K, masked to the impedance axes, reached through the tank
+        np.multiply(stiffness_d, self._pp, out=self._kp)
+        self.last.tank_fraction = self.tank.apply(self.k, self._kp, err)
+        lam, minv_jt, r_inv = task_space_inertia(jacobian, mass_matrix, self.regularization)
+        d = critical_damping(self.k, r_inv, self.zeta)
+        d *= self._pp
+        self.damping[:] = d
+        # F_imp on the impedance axes: K e - D v
+        np.dot(self.k, err, out=w)
+        w -= d @ vel
+        self.tank.harvest(dt * float(vel @ (d @ vel)))
+        # (26): force feedback on S axes (measured wrench low-pass filtered)
+        if np.any(self.s):
+            f_meas = self.force_filter.update(wrench_meas, dt)
+            f_f = self.force_pi.update(wrench_d, f_meas, self.s, dt,
+                                       freeze=self.last.saturated)
+            w += f_f
+            w -= self.s * self.force_damping * vel
+        # (25): tau = J^T W + tau_comp + N^T tau_0
+        tau = self._tau_raw
+        np.dot(jacobian.T, w, out=tau)
+        tau += nonlinear if self.coriolis_compensation else gravity
+        # null space: K_n (q_n - q) - D_n N dq, N dq = dq - J# J dq the null-space velocity
+        # (damping the null-space velocity only keeps the damper dissipative: with -D_n dq
+        # the projected torque can feed power into the task-space motion)
+        t0 = self._tau0
+        np.subtract(self.q_null, q, out=t0)
+        t0 *= self.kn
+        dq_null = dq - minv_jt @ (lam @ vel)
+        t0 -= self.dn * dq_null
+        tau += nullspace_torque(t0, jacobian, minv_jt, lam)

@@ -1,0 +1,502 @@
+"""Tests of lfd_ros.control_law (no ROS): analytic checks, and closed loops with the
+shared Pinocchio robot model as the plant (forward dynamics by ABA, semi-implicit Euler
+at 1 ms), so stability, damping, stiffness and force claims are checked with physics."""
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from lfd_ros import control_law as CL
+from lfd_ros import quaternion as Q
+from lfd_ros.robot_model import HOME_Q, TORQUE_LIMITS, RobotModel
+
+DT = 0.001
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return RobotModel('none')
+
+
+def random_quat(rng, n=None):
+    q = rng.normal(size=(4,) if n is None else (n, 4))
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def make_law(**kw):
+    base = dict(stiffness=[600.0] * 3 + [15.0] * 3, nullspace_stiffness=10.0,
+                nullspace_damping=2.0, q_nullspace=HOME_Q['empty'])
+    base.update(kw)
+    return CL.HybridForceImpedanceLaw(**base)
+
+
+class Plant:
+    """The robot model driven by the law: M ddq + C dq + g = tau + J^T F_env + tau_dist."""
+
+    def __init__(self, model, q0, dq0=None):
+        self.m = model
+        self.data = model.model.createData()
+        self.q = np.array(q0, float)
+        self.dq = np.zeros(7) if dq0 is None else np.array(dq0, float)
+
+    def step(self, tau, tau_ext=None):
+        t = tau if tau_ext is None else tau + tau_ext
+        ddq = pin.aba(self.m.model, self.data, self.q, self.dq, t)
+        self.dq = self.dq + DT * ddq
+        self.q = pin.integrate(self.m.model, self.q, DT * self.dq)
+
+
+def run_loop(robot, law, x_d_fn, quat_d, steps, *, k_fn=None, q0=None, dq0=None,
+             wrench_d=np.zeros(6), env=None, dist=None):
+    """Closed loop; ``x_d_fn(i)`` desired position, ``env(x) -> wrench tool on env``.
+
+    Returns dict of arrays: x (steps,3), quat (steps,4), wrench (steps,6), tau, q, dq.
+    """
+    plant = Plant(robot, HOME_Q['empty'] if q0 is None else q0, dq0)
+    robot.update(plant.q, plant.dq)
+    law.reset(tau_init=robot.gravity)
+    log = {k: [] for k in ('x', 'quat', 'wrench', 'tau', 'q', 'dq', 'k', 'tank')}
+    k_const = law.k.copy()
+    for i in range(steps):
+        robot.update(plant.q, plant.dq)
+        x, quat = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+        f_env = np.zeros(6) if env is None else env(x, robot.jacobian @ plant.dq)
+        kd = k_const if k_fn is None else k_fn(i, x, plant)
+        tau = law.compute(plant.q, plant.dq, robot.jacobian, robot.mass_matrix,
+                          robot.nonlinear, robot.gravity, x, quat, x_d_fn(i), quat_d,
+                          wrench_d, kd, f_env, DT).copy()
+        # the environment pushes back with -f_env on the tool (23): tau_ext = -J^T f_env
+        tau_ext = -robot.jacobian.T @ f_env
+        if dist is not None:
+            tau_ext = tau_ext + dist(i, robot, plant)
+        for key, val in (('x', x), ('quat', quat), ('wrench', f_env), ('tau', tau),
+                         ('q', plant.q.copy()), ('dq', plant.dq.copy()), ('k', law.k.copy()),
+                         ('tank', law.tank.energy)):
+            log[key].append(val)
+        plant.step(tau, tau_ext)
+    return {k: np.array(v) for k, v in log.items()}
+
+
+# ---------------------------------------------------------------------------------------
+# pure functions
+# ---------------------------------------------------------------------------------------
+
+def test_orientation_error_matches_scipy_rotvec():
+    rng = np.random.default_rng(1)
+    qd, q = random_quat(rng, 200), random_quat(rng, 200)
+    for a, b in zip(qd, q):
+        r = CL.orientation_error(a, b)
+        ref = (Rotation.from_quat(Q.xyzw_from_wxyz(a))
+               * Rotation.from_quat(Q.xyzw_from_wxyz(b)).inv()).as_rotvec()
+        np.testing.assert_allclose(r, ref, atol=1e-9)
+        # sign of either quaternion does not matter (shortest arc)
+        np.testing.assert_allclose(CL.orientation_error(-a, b), ref, atol=1e-9)
+        assert np.linalg.norm(r) <= np.pi + 1e-12
+    # small angle: full rotation vector, not half (Nm/rad keeps its unit)
+    qs = Q.quat_from_rotvec([0.0, 0.01, 0.0])
+    np.testing.assert_allclose(CL.orientation_error(qs, Q.IDENTITY), [0, 0.01, 0], atol=1e-12)
+
+
+def test_critical_damping_modes_are_critically_damped():
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(6, 6))
+    lam = a @ a.T + 0.5 * np.eye(6)                  # full, coupled inertia
+    b = rng.normal(size=(6, 6))
+    k = b @ b.T * 100.0 + np.diag([600, 600, 600, 15, 15, 15.0])
+    r_inv = np.linalg.inv(np.linalg.cholesky(np.linalg.inv(lam)))
+    np.testing.assert_allclose(r_inv.T @ r_inv, lam, rtol=1e-9)
+    d = CL.critical_damping(k, r_inv, 1.0)
+    np.testing.assert_allclose(d, d.T, atol=1e-9 * np.abs(d).max())
+    assert np.linalg.eigvalsh(d).min() > 0
+    # state matrix of  lam e'' + d e' + k e = 0: critical damping = double real poles
+    li = np.linalg.inv(lam)
+    a_sys = np.block([[np.zeros((6, 6)), np.eye(6)], [-li @ k, -li @ d]])
+    ev = np.linalg.eigvals(a_sys)
+    # generalized eigenvalues w of (k, lam): poles must all be -sqrt(w) (doubled)
+    w = np.sort(np.linalg.eigvals(li @ k).real)
+    expected = np.sort(np.repeat(-np.sqrt(w), 2))
+    np.testing.assert_allclose(np.sort(ev.real), expected, rtol=1e-3)
+    assert np.max(np.abs(ev.imag)) < 1e-3 * np.max(np.abs(ev))
+    # zeta = 0.3 must give oscillatory poles (the check above can fail)
+    d3 = CL.critical_damping(k, r_inv, 0.3)
+    ev3 = np.linalg.eigvals(np.block([[np.zeros((6, 6)), np.eye(6)], [-li @ k, -li @ d3]]))
+    assert np.max(np.abs(ev3.imag)) > 0.5
+    # diagonal inertia and stiffness: D = 2 sqrt(k m) per axis
+    lam_d = np.diag([2.0, 3.0, 4.0, 0.1, 0.2, 0.3])
+    k_d = np.diag([600.0, 40.0, 100.0, 15.0, 3.0, 12.0])
+    r_d = np.linalg.inv(np.linalg.cholesky(np.linalg.inv(lam_d)))
+    np.testing.assert_allclose(CL.critical_damping(k_d, r_d), 2 * np.sqrt(k_d * lam_d),
+                               atol=1e-9)
+
+
+def test_task_space_inertia_and_nullspace(robot):
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = HOME_Q['empty'] + rng.normal(scale=0.3, size=7)
+        robot.update(q, np.zeros(7))
+        J, M = robot.jacobian, robot.mass_matrix
+        lam, minv_jt, r_inv = CL.task_space_inertia(J, M, regularization=0.0)
+        np.testing.assert_allclose(lam, np.linalg.inv(J @ np.linalg.inv(M) @ J.T), rtol=1e-8)
+        tau0 = rng.normal(size=7)
+        tn = CL.nullspace_torque(tau0, J, minv_jt, lam)
+        # no task-space acceleration from the null-space torque ...
+        np.testing.assert_allclose(J @ np.linalg.solve(M, tn), 0.0, atol=1e-10)
+        # ... and no task-space force in statics: J#^T N^T tau0 = 0, J# = M^-1 J^T lam
+        np.testing.assert_allclose((minv_jt @ lam).T @ tn, 0.0, atol=1e-10)
+        # a torque J^T F is removed entirely
+        f = rng.normal(size=6)
+        np.testing.assert_allclose(CL.nullspace_torque(J.T @ f, J, minv_jt, lam), 0.0,
+                                   atol=1e-9)
+
+
+def test_limit_torque_rate_then_saturation():
+    lim = TORQUE_LIMITS
+    prev = np.array([86.5, 0.0, -10.0, 0.0, 11.8, 0.0, 0.0])
+    want = np.array([200.0, 0.3, -20.0, -0.2, 20.0, 5.0, -5.0])
+    out, n = CL.limit_torque(want, prev, lim, 1.0)
+    np.testing.assert_allclose(out, [87.0, 0.3, -11.0, -0.2, 12.0, 1.0, -1.0])
+    assert n == 5
+
+
+def test_stiffness_matrix_validation():
+    np.testing.assert_allclose(CL.stiffness_matrix([1, 2, 3, 4, 5, 6]), np.diag([1, 2, 3, 4, 5, 6.]))
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(6, 6))
+    k = a @ a.T
+    np.testing.assert_allclose(CL.stiffness_matrix(k.ravel()), k)
+    for bad in ([1, 2, 3], [1, 2, 3, 4, 5, np.nan], [1, 2, 3, 4, 5, -1.0], a.ravel(),
+                (-k).ravel(), list(range(7))):
+        with pytest.raises(ValueError):
+            CL.stiffness_matrix(bad)
+    with pytest.raises(ValueError):
+        CL.stiffness_matrix([5000, 1, 1, 1, 1, 1], max_translational=3000)
+
+
+def test_interpolators_continuous_and_reach_setpoints():
+    ip = CL.VectorInterpolator((3,), initial_period=0.01)
+    ip.reset(np.zeros(3))
+    ip.push(0.0, np.ones(3))
+    np.testing.assert_allclose(ip.sample(0.005), 0.5)        # halfway after half a period
+    np.testing.assert_allclose(ip.sample(0.02), 1.0)         # reached, and held
+    # a new setpoint mid-ramp starts from the rendered value: no jump
+    ip.push(0.02, [2.0, 2.0, 2.0])
+    ip.push(0.025, [3.0, 3.0, 3.0])
+    before = ip.sample(0.025).copy()
+    ip.sample(0.0251)
+    assert np.all(np.abs(ip.value - before) < 0.1)
+    # period estimate follows the arrival rate (5 ms here)
+    for i in range(50):
+        ip.push(0.03 + 0.005 * i, [float(i)] * 3)
+    assert abs(ip.period - 0.005) < 1e-4
+    # quaternion ramps are slerps (checked against quaternion.slerp) along the short arc
+    rng = np.random.default_rng(5)
+    qa, qb = random_quat(rng), random_quat(rng)
+    qi = CL.QuaternionInterpolator(initial_period=0.01)
+    qi.reset(qa)
+    qi.push(0.0, -qb if np.dot(qa, qb) > 0 else qb)          # the far sign on purpose
+    for s in (0.0, 0.3, 0.7, 1.0):
+        got = qi.sample(0.01 * s)
+        ref = Q.slerp(qa, qb, s)
+        assert min(np.linalg.norm(got - ref), np.linalg.norm(got + ref)) < 1e-9
+
+
+def test_force_pi_antiwindup():
+    pi = CL.ForcePI(kp=0.5, ki=10.0, integral_limit=2.0)
+    s = np.array([1.0, 0, 0, 0, 0, 0])
+    fd, fm = np.array([5.0, 3.0, 0, 0, 0, 0]), np.zeros(6)
+    out = pi.update(fd, fm, s, 0.001)
+    np.testing.assert_allclose(out, [5 + 0.5 * 5 + 10 * 5 * 0.001, 0, 0, 0, 0, 0])
+    for _ in range(10000):                        # no contact: the integral winds up ...
+        out = pi.update(fd, fm, s, 0.001)
+    np.testing.assert_allclose(pi.integral[0], 2.0)   # ... only to its clamp
+    before = pi.integral.copy()
+    pi.update(-fd, fm, s, 0.001, freeze=True)   # saturated: frozen
+    np.testing.assert_allclose(pi.integral, before)
+
+
+def test_energy_tank_accounting():
+    tank = CL.EnergyTank(initial=0.1, maximum=1.0, minimum=0.0)
+    k = np.diag([40.0] * 3 + [3.0] * 3)
+    e = np.array([0.02, 0, 0, 0, 0, 0])
+    # raising K_x 40 -> 600 at 2 cm costs 0.5 * 560 * 0.02^2 = 0.112 J > 0.1 J in the tank:
+    # the change is scaled to what the tank holds and the tank is left empty
+    frac = tank.apply(k, np.diag([600.0] * 3 + [15.0] * 3), e)
+    assert frac == pytest.approx(0.1 / 0.112)
+    assert tank.energy == pytest.approx(0.0, abs=1e-12)
+    assert k[0, 0] == pytest.approx(40 + 560 * 0.1 / 0.112)
+    assert k[4, 4] == pytest.approx(3 + 12 * 0.1 / 0.112)     # whole change scaled alike
+    assert tank.n_scaled == 1
+    # lowering K refunds the released spring energy (0.1 J)
+    tank.apply(k, np.diag([40.0] * 3 + [3.0] * 3), e)
+    assert tank.energy == pytest.approx(0.1)
+    assert k[0, 0] == 40.0
+    # with zero error any change is free and applied at once
+    frac = tank.apply(k, np.diag([600.0] * 6), np.zeros(6))
+    assert frac == 1.0 and k[0, 0] == 600.0 and tank.energy == pytest.approx(0.1)
+    # harvest is capped
+    tank.harvest(5.0)
+    assert tank.energy == 1.0
+
+
+# ---------------------------------------------------------------------------------------
+# the law, open loop
+# ---------------------------------------------------------------------------------------
+
+def _state(robot, rng=None):
+    q = HOME_Q['empty'].copy()
+    if rng is not None:
+        q += rng.normal(scale=0.2, size=7)
+    robot.update(q, np.zeros(7))
+    return q, robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+
+
+def _compute(law, robot, q, dq, x_d, quat_d, wrench_d=np.zeros(6), k=None, f_meas=np.zeros(6)):
+    robot.update(q, dq)
+    return law.compute(q, dq, robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                       robot.gravity, robot.tcp_position, robot.tcp_quaternion, x_d, quat_d,
+                       wrench_d, CL.stiffness_matrix([600.0] * 3 + [15.0] * 3) if k is None
+                       else k, f_meas, DT).copy()
+
+
+def test_zero_error_gives_compensation_only(robot):
+    rng = np.random.default_rng(6)
+    q, x, quat = _state(robot, rng)
+    dq = np.zeros(7)
+    law = make_law(q_nullspace=q)
+    robot.update(q, dq)
+    law.reset(tau_init=robot.gravity)
+    tau = _compute(law, robot, q, dq, x, quat)
+    np.testing.assert_allclose(tau, robot.gravity, atol=1e-9)
+
+
+def test_jacobian_transpose_maps_wrench_like_virtual_work(robot):
+    """tau - g = J^T F for S = I, checked with finite differences of the FK (virtual work)."""
+    rng = np.random.default_rng(7)
+    q, x, quat = _state(robot, rng)
+    f = np.array([5.0, -3.0, 2.0, 0.4, -0.2, 0.3])
+    law = make_law(selection=[1] * 6, q_nullspace=q, torque_rate_limit=1e9)
+    robot.update(q, np.zeros(7))
+    law.reset(tau_init=robot.gravity)
+    tau = _compute(law, robot, q, np.zeros(7), x, quat, wrench_d=f)
+    # finite-difference Jacobian from forward kinematics alone
+    h = 1e-6
+    jfd = np.zeros((6, 7))
+    p0, q0 = robot.tcp_pose(q)
+    for i in range(7):
+        dqi = np.zeros(7)
+        dqi[i] = h
+        p1, q1 = robot.tcp_pose(q + dqi)
+        jfd[:3, i] = (p1 - p0) / h
+        jfd[3:, i] = CL.orientation_error(q1, q0) / h
+    np.testing.assert_allclose(tau - robot.gravity, jfd.T @ f, atol=2e-4 * np.abs(f).sum())
+
+
+def test_selection_separates_force_and_impedance(robot):
+    q, x, quat = _state(robot)
+    s = [1, 0, 0, 0, 0, 0]
+
+    def tau_for(x_d, wrench_d):
+        law = make_law(selection=s, q_nullspace=q, torque_rate_limit=1e9)
+        robot.update(q, np.zeros(7))
+        law.reset(tau_init=robot.gravity)
+        return _compute(law, robot, q, np.zeros(7), x_d, quat, wrench_d=wrench_d)
+
+    base = tau_for(x, np.zeros(6))
+    # moving the desired pose along the force axis changes nothing ...
+    np.testing.assert_allclose(tau_for(x + [0.05, 0, 0], np.zeros(6)), base, atol=1e-9)
+    # ... a desired force on a free axis changes nothing ...
+    np.testing.assert_allclose(tau_for(x, [0, 7.0, 0, 0, 0, 0]), base, atol=1e-9)
+    # ... a desired force on the force axis adds J^T F (positive sign: tool pushes on env)
+    robot.update(q, np.zeros(7))
+    np.testing.assert_allclose(tau_for(x, [5.0, 0, 0, 0, 0, 0]) - base,
+                               robot.jacobian[0] * 5.0, atol=1e-9)
+    # ... and a position error on a free axis acts through K
+    np.testing.assert_allclose(tau_for(x + [0, 0.01, 0], np.zeros(6)) - base,
+                               robot.jacobian[1] * 6.0, atol=1e-9)
+
+
+def test_saturation_and_rate_limit_hold_under_huge_error(robot):
+    q, x, quat = _state(robot)
+    law = make_law(q_nullspace=q)
+    robot.update(q, np.zeros(7))
+    law.reset(tau_init=robot.gravity)
+    prev = robot.gravity.copy()
+    for _ in range(200):
+        tau = _compute(law, robot, q, np.zeros(7), x + [0.0, 2.0, -1.0],
+                       Q.quat_from_rotvec([2.0, 0, 0]), k=CL.stiffness_matrix([3000] * 3 + [300] * 3))
+        assert np.all(np.abs(tau - prev) <= 1.0 + 1e-12)       # 1000 Nm/s at 1 ms
+        assert np.all(np.abs(tau) <= TORQUE_LIMITS + 1e-12)
+        prev = tau
+    assert np.any(np.abs(tau) == TORQUE_LIMITS)               # it did saturate
+    assert law.n_saturated == 200
+
+
+@pytest.mark.parametrize('what', ['jacobian', 'mass', 'nonlinear', 'q', 'setpoint', 'quat0'])
+def test_nonfinite_input_gives_finite_gravity_torque(robot, what):
+    q, x, quat = _state(robot)
+    law = make_law(q_nullspace=q)
+    robot.update(q, np.zeros(7))
+    g = robot.gravity.copy()
+    law.reset(tau_init=g)
+    J, M, nle = robot.jacobian.copy(), robot.mass_matrix.copy(), robot.nonlinear.copy()
+    qq, xd, qd = q.copy(), x + [0.01, 0, 0], quat.copy()
+    if what == 'jacobian':
+        J[2, 3] = np.nan
+    elif what == 'mass':
+        M[:] = np.inf
+    elif what == 'nonlinear':
+        nle[1] = np.nan
+    elif what == 'q':
+        qq[0] = np.nan
+    elif what == 'setpoint':
+        xd[1] = np.nan
+    elif what == 'quat0':
+        qd[:] = 0.0
+    tau = law.compute(qq, np.zeros(7), J, M, nle, g, x, quat, xd, qd, np.zeros(6),
+                      CL.stiffness_matrix([600] * 6), np.zeros(6), DT)
+    assert np.all(np.isfinite(tau))
+    if what != 'quat0':          # zero quaternion gives a finite (meaningless) error; NaNs:
+        assert law.last.nonfinite and law.n_nonfinite == 1
+        np.testing.assert_allclose(tau, g, atol=1e-12)
+    # NaN in gravity too: previous command
+    tau2 = law.compute(qq, np.zeros(7), J * np.nan, M, nle, g * np.nan, x, quat, xd, qd,
+                       np.zeros(6), CL.stiffness_matrix([600] * 6), np.zeros(6), DT)
+    assert np.all(np.isfinite(tau2))
+    np.testing.assert_allclose(tau2, tau, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------
+# closed loop with Pinocchio ABA as the plant
+# ---------------------------------------------------------------------------------------
+
+def test_hold_drift_below_1mm(robot):
+    law = make_law(stiffness=[400.0] * 3 + [12.0] * 3)
+    q0 = HOME_Q['empty']
+    robot.update(q0, np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    rng = np.random.default_rng(8)
+    log = run_loop(robot, law, lambda i: x0, quat0, 5000,
+                   dq0=rng.normal(scale=0.02, size=7))      # start with a small kick
+    drift = np.linalg.norm(log['x'][-1] - x0)
+    print(f'hold drift after 5 s: {drift * 1e3:.4f} mm, max {np.abs(log["x"] - x0).max()*1e3:.3f} mm')
+    assert drift < 1e-3
+    assert np.linalg.norm(log['dq'][-1]) < 1e-3          # at rest
+    assert Q.rotation_angle(log['quat'][-1], quat0) < 1e-3
+
+
+@pytest.mark.parametrize('axis', [0, 2])
+def test_step_5cm_K600_no_overshoot(robot, axis):
+    law = make_law(stiffness=[600.0] * 3 + [15.0] * 3)
+    robot.update(HOME_Q['empty'], np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    step = np.zeros(3)
+    step[axis] = 0.05
+    log = run_loop(robot, law, lambda i: x0 + step, quat0, 2500)
+    prog = (log['x'][:, axis] - x0[axis]) / 0.05
+    overshoot = max(prog.max() - 1.0, 0.0)
+    err = np.linalg.norm(log['x'] - (x0 + step), axis=1)
+    settled = np.nonzero(err > 2e-3)[0][-1] * DT + DT
+    print(f'step axis {axis}: overshoot {overshoot * 100:.2f} %, within 2 mm after {settled:.3f} s,'
+          f' final error {err[-1] * 1e3:.3f} mm')
+    assert overshoot <= 0.05
+    assert err[-1] < 2e-3
+    assert settled < 2.0
+
+
+def test_low_stiffness_is_softer_under_the_same_push(robot):
+    """Steady deflection under a 4 N push follows Hooke's law F/K for both K."""
+    robot.update(HOME_Q['empty'], np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    push = np.array([0.0, 4.0, 0.0, 0, 0, 0])                # environment pushes the tool +y
+
+    def dist(i, model, plant):
+        return model.jacobian.T @ push
+
+    defl = {}
+    for k in (40.0, 600.0):
+        law = make_law(stiffness=[k] * 3 + [15.0] * 3)
+        log = run_loop(robot, law, lambda i: x0, quat0, 4000 if k < 100 else 2000, dist=dist)
+        defl[k] = log['x'][-1, 1] - x0[1]
+        print(f'K = {k:.0f} N/m: deflection {defl[k] * 1e3:.2f} mm (F/K = {4 / k * 1e3:.2f} mm)')
+    assert defl[40.0] == pytest.approx(4 / 40.0, rel=0.05)
+    assert defl[600.0] == pytest.approx(4 / 600.0, rel=0.05)
+    assert defl[40.0] > 10 * defl[600.0]
+
+
+def _pumping_schedule(x0):
+    """Raise K when the spring is stretched, drop it near the equilibrium: pumps energy."""
+    def k_fn(i, x, plant):
+        e = np.linalg.norm(x - x0)
+        kk = 600.0 if e > 0.01 else 40.0
+        return np.diag([kk] * 3 + [15.0] * 3)
+    return k_fn
+
+
+def _energy(robot, log, law_k, x0, quat0):
+    data = robot.model.createData()
+    out = []
+    for q, dq, x, quat, k in zip(log['q'], log['dq'], log['x'], log['quat'], law_k):
+        m = pin.crba(robot.model, data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        e = np.concatenate([x0 - x, CL.orientation_error(quat0, quat)])
+        out.append(0.5 * dq @ m @ dq + 0.5 * e @ k @ e)
+    return np.array(out)
+
+
+def test_stiffness_changes_are_passive_with_the_tank(robot):
+    robot.update(HOME_Q['empty'], np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    common = dict(stiffness=[40.0] * 3 + [15.0] * 3, damping_ratio=0.15,
+                  nullspace_stiffness=0.0, nullspace_damping=0.5,
+                  coriolis_compensation=False)      # M q'' + C q' = tau: passive rigid body
+    # start displaced 4 cm, at rest: energy 0.5 * 40 * 0.04^2 = 0.032 J
+    q_start = robot.inverse_kinematics(x0 + [0.0, 0.04, 0.0], quat0, HOME_Q['empty'])
+    results = {}
+    for name, tank in (('no tank', dict(tank_initial=1e6, tank_max=1e6, tank_min=0.0)),
+                       ('tank', dict(tank_initial=0.0, tank_max=1.0, tank_min=0.0))):
+        law = make_law(**common, **tank)
+        log = run_loop(robot, law, lambda i: x0, quat0, 3000, q0=q_start,
+                       k_fn=_pumping_schedule(x0))
+        energy = _energy(robot, log, log['k'], x0, quat0)
+        results[name] = (energy, log['tank'] - log['tank'][0])
+        print(f'{name}: robot+spring energy start {energy[0]:.4f} J, max {energy.max():.4f} J, '
+              f'end {energy[-1]:.4f} J; tank end {log["tank"][-1]:.4f} J')
+    e0 = 0.5 * 40.0 * 0.04 ** 2             # at rest, 4 cm out, the initial K = 40 N/m
+    e_free, _ = results['no tank']
+    assert e_free.max() > 5.0 * e0                          # the schedule pumps energy
+    e_tank, tank = results['tank']
+    # robot + spring + tank never gains energy (1 % slack for the Euler discretisation)
+    assert np.max(e_tank + tank) <= 1.01 * e0
+    assert e_tank[-1] < 0.1 * e0                            # and it still converges
+
+
+def test_force_control_against_wall_feedforward_and_pi(robot):
+    """Push on a stiff wall at +x with F_d = 5 N; an unmodelled 1.5 N pull away from the
+    wall (a cable, say) spoils the feed-forward force, PI feedback (26) removes the error.
+    The wall reaction is computed by physics, so this checks the sign convention too."""
+    q0 = HOME_Q['empty']
+    robot.update(q0, np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    x_wall = x0[0] + 0.005
+    k_wall = 2.0e4
+
+    def env(x, v):
+        pen = x[0] - x_wall
+        f = k_wall * pen + 30.0 * v[0] if pen > 0 else 0.0
+        return np.array([max(f, 0.0), 0, 0, 0, 0, 0])
+
+    pull = np.array([-1.5, 0.0, 0.5, 0.0, 0.0, 0.0])     # unmodelled wrench on the tool
+    fd = np.array([5.0, 0, 0, 0, 0, 0])
+    res = {}
+    for name, gains in (('ff', dict(force_kp=0.0, force_ki=0.0)),
+                        ('pi', dict(force_kp=0.3, force_ki=15.0))):
+        law = make_law(selection=[1, 0, 0, 0, 0, 0], force_damping=[20.0, 0, 0, 0, 0, 0],
+                       force_filter_cutoff=50.0, force_integral_limit=10.0, **gains)
+        log = run_loop(robot, law, lambda i: x0, quat0, 3000, wrench_d=fd, env=env,
+                       dist=lambda i, m, p: m.jacobian.T @ pull)
+        f = log['wrench'][-500:, 0]
+        res[name] = abs(f.mean() - 5.0)
+        print(f'{name}: steady F_x = {f.mean():.3f} N (std {f.std():.3f})')
+        assert f.min() > 0.0                                    # in contact, pushing
+    assert res['ff'] > 0.5              # the bias really spoils the feed-forward force
+    assert res['pi'] < 0.1
