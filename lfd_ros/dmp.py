@@ -255,19 +255,24 @@ class _Basis:
         self.half_window = half_window
         self._last = self.n - self.length
 
-    def start(self, u):
-        """First kernel of the window for one normalised time ``u = t / tau``."""
-        i = int(round(min(max(u, 0.0), 1.0) * (self.n - 1))) - self.half_window
-        return 0 if i < 0 else (self._last if i > self._last else i)
+    def expand(self, u, s, weights):
+        """Basis expansion ``sum_i psi_i(s) w_i`` (no ``s`` factor) at one phase, ``(d,)``.
 
-    def scalar(self, u, s):
-        """``(i0, p)``: window start and normalised weights ``(L,)`` at one phase."""
-        i0 = self.start(u)
-        sl = slice(i0, i0 + self.length)
-        logits = self.widths[sl] * (s - self.centers[sl]) ** 2
-        p = np.exp(logits.min() - logits)
-        p /= p.sum()
-        return i0, p
+        ``u = t / tau`` selects the window, ``s`` the phase, ``weights`` is ``(N, d)``.
+        The max-shift of the softmax is only needed when every kernel underflows
+        (``t`` well beyond ``tau``); the result is the same either way.
+        """
+        i = int(round((0.0 if u < 0.0 else (1.0 if u > 1.0 else u)) * (self.n - 1))) \
+            - self.half_window
+        i0 = 0 if i < 0 else (self._last if i > self._last else i)
+        i1 = i0 + self.length
+        logits = self.widths[i0:i1] * (s - self.centers[i0:i1]) ** 2
+        p = np.exp(-logits)
+        total = p.sum()
+        if total < 1e-200:
+            p = np.exp(logits.min() - logits)
+            total = p.sum()
+        return (p @ weights[i0:i1]) / total
 
     def batch(self, u, s):
         """Window starts ``(m,)`` and weights ``(m, L)`` for arrays of ``u`` and ``s``."""
@@ -368,7 +373,7 @@ def hold_singularity(e_q, theta_thres):
     return e_q[idx], mask
 
 
-def fig5_demonstration(rate=100.0, duration=20.0, noise=1e-3, seed=0, start_quaternion=None):
+def fig5_demonstration(rate=100.0, duration=20.0, noise=1e-4, seed=0, start_quaternion=None):
     """The artificial orientation demonstration of Fig. 5 (4.2.1), as a recorder delivers it.
 
     A rotation of pi clockwise about the base z axis (the first third of ``duration``),
@@ -586,7 +591,7 @@ class PoseDMP:
         return wrench, sigma
 
     def rollout(self, start_position=None, start_quaternion=None, goal_position=None,
-                goal_quaternion=None, tau=None, dt=0.01, t_end=None, rtol=1e-10, atol=1e-12):
+                goal_quaternion=None, tau=None, dt=0.01, t_end=None, rtol=1e-9, atol=1e-11):
         """Reproduce offline with adaptive RK45 (Appendix B), sampled every ``dt``.
 
         Parameters
@@ -603,7 +608,9 @@ class PoseDMP:
         t_end : float, optional
             Last output time [s] (default ``tau``); may exceed ``tau`` to let the DMP converge.
         rtol, atol : float
-            Tolerances of ``scipy.integrate.solve_ivp``.
+            Tolerances of ``scipy.integrate.solve_ivp`` (the defaults keep the result within
+            ~1e-8 of a 1e-12 solution; the cost grows with the roughness of the forcing
+            term, i.e. with the noise in the demonstration).
 
         Returns
         -------
@@ -621,16 +628,24 @@ class PoseDMP:
         big_g = np.concatenate([g, np.zeros(3)])
         big_x0 = np.concatenate([x0, e0])
         y0 = np.concatenate([big_x0, np.zeros(6)])
-        forcing = _Forcing(self._basis, self._weights_dmp(), tau, self.config.alpha)
-        k, d = self.config.stiffness, self.config.damping
-        alpha = self.config.alpha
-        k_g = k * big_g
-        k_gx0 = k * (big_g - big_x0)
+        k_t = self.config.stiffness / tau
+        d_t = self.config.damping / tau
+        alpha, inv_tau = self.config.alpha, 1.0 / tau
+        basis, weights = self._basis, self._weights_dmp()
+        # y = [x, e_q, v, z]: dy/dt = A y + b(t), (14) and (20) divided by tau
+        a_full = np.zeros((12, 12))
+        a_full[:6, 6:] = np.eye(6) * inv_tau
+        a_full[6:, :6] = -np.eye(6) * k_t
+        a_full[6:, 6:] = -np.eye(6) * d_t
+        b_const = k_t * big_g
+        b_phase = k_t * (big_g - big_x0)
+        b = np.zeros(12)
 
         def rhs(ti, y):
-            s = math.exp(-alpha * ti / tau)
-            acc = (k_g - k * y[:6] - d * y[6:] - k_gx0 * s + k * forcing(ti, s)) / tau
-            return np.concatenate([y[6:] / tau, acc])
+            u = ti * inv_tau
+            s = math.exp(-alpha * u)
+            b[6:] = b_const - b_phase * s + (k_t * s) * basis.expand(u, s, weights)
+            return a_full @ y + b
 
         if n == 1:
             y = y0[None, :]
@@ -731,28 +746,6 @@ class PoseDMP:
         return self
 
 
-class _Forcing:
-    """``f(s)`` of (10) for the 6 transformation systems, with a one-entry cache."""
-
-    def __init__(self, basis, weights, tau, alpha):
-        self.basis = basis
-        self.weights = weights
-        self.inv_tau = 1.0 / tau
-        self.alpha = alpha
-        self._key = None
-        self._val = None
-        self.last_window = None  # (t, i0, p) of the last evaluation
-
-    def __call__(self, t, s):
-        if t == self._key:
-            return self._val
-        i0, p = self.basis.scalar(t * self.inv_tau, s)
-        val = s * (p @ self.weights[i0:i0 + self.basis.length])
-        self._key, self._val = t, val
-        self.last_window = (t, i0, p)
-        return val
-
-
 def _rk4_affine(a, h):
     """RK4 step for ``y' = A y + [0, u(t)]`` written as an affine map.
 
@@ -784,8 +777,10 @@ class DMPStepper:
     The state is ``[x, e_q]`` (6,) and ``[v, z]`` (6,); both transformation systems (14)
     and (20) are linear with the phase-dependent input, so each RK4 (sub)step is the
     precomputed affine map of :func:`_rk4_affine` (identical to the textbook four-stage
-    RK4, tested). ``step(dt)`` splits ``dt`` into equal substeps of at most
-    ``max_substep``.
+    RK4, tested), applied as one small matrix product. ``step(dt)`` splits ``dt`` into
+    equal substeps of at most ``max_substep``. Per substep the basis is evaluated at two
+    new times (``t + h/2``, ``t + h``; ``t`` is cached), each on 17 kernels, and the
+    wrench/sigma profiles come from the same basis evaluation as the forcing term.
 
     Online goal change (:meth:`set_goal`): the DMP goal follows the new target through a
     first-order filter with time constant ``goal_time_constant`` (exact discretisation per
@@ -804,16 +799,19 @@ class DMPStepper:
     ----------
     t : float
         Time since the start [s].
+    tau : float
+        Duration of the reproduction [s].
     """
 
     def __init__(self, dmp, x0, q0, g, qg, tau, e0, goal_time_constant=0.1, max_substep=0.002):
         cfg = dmp.config
-        self._dmp = dmp
         self.tau = float(tau)
+        self._inv_tau = 1.0 / self.tau
         self._alpha = cfg.alpha
         self._k = cfg.stiffness
-        self._forcing = _Forcing(dmp._basis, dmp._weights_dmp(), self.tau, cfg.alpha)
-        self._wprof = dmp._weights_profiles()
+        self._basis = dmp._basis
+        wd, wp = dmp._weights_dmp(), dmp._weights_profiles()
+        self._w = wd if wp is None else np.hstack([wd, wp])
         self._has_wrench = dmp.weights_wrench_ is not None
         self._has_sigma = dmp.weights_sigma_ is not None
         self._a = np.array([[0.0, 1.0 / self.tau],
@@ -825,16 +823,22 @@ class DMPStepper:
         self._qg = np.array(qg, dtype=float)
         self._big_g = np.concatenate([g, np.zeros(3)])
         self._big_x0 = np.concatenate([x0, e0])
-        self._x = self._big_x0.copy()
-        self._v = np.zeros(6)
+        # rows: x (=[position, e_q]), v (=[v, z]), K G / tau, K (G - X0) / tau, and the
+        # basis expansions r(t), r(t + h/2), r(t + h) of one substep
+        self._buf = np.zeros((7, 6))
+        self._buf[0] = self._big_x0
+        self._update_inputs()
         self._goal_target = None  # (position, quaternion) while the goal filter moves
+        self._rkey = None
+        self._rval = None
+        self._profile_end = None
         self.t = 0.0
 
     # ---------------------------------------------------------------- state
     @property
     def phase(self):
         """Phase ``s(t) = exp(-alpha t / tau)`` (12)."""
-        return math.exp(-self._alpha * self.t / self.tau)
+        return math.exp(-self._alpha * self.t * self._inv_tau)
 
     @property
     def done(self):
@@ -846,33 +850,40 @@ class DMPStepper:
         """Current (filtered) DMP goal: position (3,) [m], quaternion (4,)."""
         return self._big_g[:3].copy(), self._qg.copy()
 
+    def _raw(self, t):
+        """Basis expansion of all weights (DMP forcing without ``s``, then profiles) at t."""
+        if t != self._rkey:
+            u = t * self._inv_tau
+            self._rval = self._basis.expand(u, math.exp(-self._alpha * u), self._w)
+            self._rkey = t
+        return self._rval
+
     def output(self):
         """Current ``(position (3,), quaternion (4,), wrench (6,)|None, sigma (12,)|None)``."""
-        e = self._x[3:]
-        half = 0.5 * math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        x = self._buf[0]
+        e0, e1, e2 = float(x[3]), float(x[4]), float(x[5])
+        half = 0.5 * math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         c = math.cos(half)
         sc = -0.5 * (math.sin(half) / half if half > 1e-12 else 1.0 - half * half / 6.0)
-        ew, ex, ey, ez = c, sc * e[0], sc * e[1], sc * e[2]  # exp(-e_q / 2)
-        gw, gx, gy, gz = self._qg
+        ew, ex, ey, ez = c, sc * e0, sc * e1, sc * e2  # exp(-e_q / 2)
+        gw, gx, gy, gz = self._qg.tolist()
         q = np.array([ew * gw - ex * gx - ey * gy - ez * gz,
                       ew * gx + ex * gw + ey * gz - ez * gy,
                       ew * gy - ex * gz + ey * gw + ez * gx,
                       ew * gz + ex * gy - ey * gx + ez * gw])
         wrench = sigma = None
-        if self._wprof is not None:
-            u = self.t / self.tau
-            last = self._forcing.last_window
-            if u <= 1.0 and last is not None and last[0] == self.t:
-                _, i0, p = last
-            else:
-                u = min(u, 1.0)
-                i0, p = self._dmp._basis.scalar(u, math.exp(-self._alpha * u))
-            vals = p @ self._wprof[i0:i0 + self._dmp._basis.length]
+        if self._has_wrench or self._has_sigma:
+            if self.t <= self.tau:
+                vals = self._raw(self.t)
+            else:  # profiles are held at their value at t = tau
+                if self._profile_end is None:
+                    self._profile_end = self._basis.expand(1.0, math.exp(-self._alpha), self._w)
+                vals = self._profile_end
             if self._has_wrench:
-                wrench = vals[:6].copy()
+                wrench = vals[6:12].copy()
             if self._has_sigma:
                 sigma = np.maximum(vals[-12:], 0.0)
-        return self._x[:3].copy(), q, wrench, sigma
+        return x[:3].copy(), q, wrench, sigma
 
     # ---------------------------------------------------------------- goal change
     def set_goal(self, position=None, quaternion=None):
@@ -893,6 +904,11 @@ class DMPStepper:
             q = -q  # the filter moves along the shorter arc, keeping the goal's sign
         self._goal_target = (np.array(p, dtype=float), np.array(q, dtype=float))
 
+    def _update_inputs(self):
+        k_tau = self._k * self._inv_tau
+        self._buf[2] = k_tau * self._big_g
+        self._buf[3] = k_tau * (self._big_g - self._big_x0)
+
     def _update_goal(self, h):
         p_t, q_t = self._goal_target
         a = 1.0 - math.exp(-h / self.goal_time_constant)
@@ -902,30 +918,28 @@ class DMPStepper:
         qg_new = quat.slerp(qg_old, q_t, a)
         if np.dot(qg_new, qg_old) < 0.0:  # slerp normalises to the shorter arc; keep the sign
             qg_new = -qg_new
-        q_cur = quaternion_from_error(self._x[3:], qg_old)
+        x = self._buf[0]
+        q_cur = quaternion_from_error(x[3:], qg_old)
         self._qg = qg_new
-        self._x[3:] = quaternion_error(qg_new, q_cur)
+        x[3:] = quaternion_error(qg_new, q_cur)
         self._big_x0[3:] = quaternion_error(qg_new, self._q0)
-        if (np.max(np.abs(p_t - g)) < 1e-12 and quat.rotation_angle(qg_new, q_t) < 1e-12):
+        if np.max(np.abs(p_t - g)) < 1e-12 and quat.rotation_angle(qg_new, q_t) < 1e-12:
             self._big_g[:3] = p_t
             self._qg = q_t
             self._goal_target = None
+        self._update_inputs()
 
     # ---------------------------------------------------------------- integration
     def _map(self, h):
-        key = round(h, 15)
-        m = self._maps.get(key)
+        """Coefficients of the RK4 affine map for substep h (cached)."""
+        m = self._maps.get(h)
         if m is None:
             mm, b1, b2, b3 = _rk4_affine(self._a, h)
-            m = (mm[0, 0], mm[0, 1], mm[1, 0], mm[1, 1], b1[0], b1[1], b2[0], b2[1], b3[1])
+            m = (mm, b1, b2, b3)
             if len(self._maps) > 64:
                 self._maps.clear()
-            self._maps[key] = m
+            self._maps[h] = m
         return m
-
-    def _input(self, t, kg, kgx0):
-        s = math.exp(-self._alpha * t / self.tau)
-        return (kg - kgx0 * s + self._k * self._forcing(t, s)) / self.tau
 
     def step(self, dt):
         """Advance by ``dt`` [s] and return :meth:`output` at the new time ``t + dt``."""
@@ -934,23 +948,27 @@ class DMPStepper:
             raise ValueError(f'dt must be finite and > 0, got {dt}')
         n_sub = max(1, int(math.ceil(dt / self.max_substep - 1e-9)))
         h = dt / n_sub
-        m00, m01, m10, m11, b10, b11, b20, b21, b31 = self._map(h)
-        k = self._k
-        x, v = self._x, self._v
+        mm, b1, b2, b3 = self._map(h)
+        c = self._k * self._inv_tau
+        ga = -self._alpha * self._inv_tau
+        buf = self._buf
         t = self.t
         for _ in range(n_sub):
             if self._goal_target is not None:
                 self._update_goal(h)
-                x = self._x
-            kg = k * self._big_g
-            kgx0 = k * (self._big_g - self._big_x0)
-            u1 = self._input(t, kg, kgx0)
-            u2 = self._input(t + 0.5 * h, kg, kgx0)
-            t_next = t + h
-            u3 = self._input(t_next, kg, kgx0)
-            x, v = (m00 * x + m01 * v + b10 * u1 + b20 * u2,
-                    m10 * x + m11 * v + b11 * u1 + b21 * u2 + b31 * u3)
-            self._x, self._v = x, v
-            t = t_next
+            t2, t3 = t + 0.5 * h, t + h
+            s1, s2, s3 = math.exp(ga * t), math.exp(ga * t2), math.exp(ga * t3)
+            buf[4] = self._raw(t)[:6]
+            buf[5] = self._raw(t2)[:6]
+            buf[6] = self._raw(t3)[:6]
+            # u_i = K G/tau - K (G - X0)/tau s_i + K/tau s_i r_i enters through b1, b2, b3
+            coef = np.array([
+                [mm[0, 0], mm[0, 1], b1[0] + b2[0], -(b1[0] * s1 + b2[0] * s2),
+                 c * b1[0] * s1, c * b2[0] * s2, 0.0],
+                [mm[1, 0], mm[1, 1], b1[1] + b2[1] + b3[1],
+                 -(b1[1] * s1 + b2[1] * s2 + b3[1] * s3),
+                 c * b1[1] * s1, c * b2[1] * s2, c * b3[1] * s3]])
+            buf[0:2] = coef @ buf
+            t = t3
         self.t = t
         return self.output()
