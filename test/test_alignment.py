@@ -1,13 +1,11 @@
 """DTW temporal alignment (thesis 3.2) against brute force, scipy and known time warps."""
-import itertools
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.spatial.distance import cdist
 from scipy.spatial.transform import Rotation
 
-from lfd_ros import alignment, quaternion as quat
+from lfd_ros import quaternion as quat
 from lfd_ros.alignment import DTWWeights, align_all, align_to, cost_matrix, dtw
 from lfd_ros.demonstration import Demonstration
 
