@@ -9,7 +9,7 @@ sensor site and MuJoCo ``force``/``torque`` sensors, a ``tcp`` site, and the sce
 Names used by the rest of sim_bridge: sites ``ft_site`` (on body ``tool``, at the
 sensor's tool-side face) and ``tcp``; sensors ``ft_force``/``ft_torque``; bodies
 ``panda_link7`` (where the teacher's hand pushes), ``ft_sensor``, ``tool``; cameras
-``overview``, ``side``, ``front``, ``closeup``.
+``overview``, ``side``, ``back``, ``front``, ``closeup``.
 
 Contact groups: robot geoms collide with the scene but not with each other (the arm's
 convex mesh hulls overlap at the joints); scene geoms do not collide with each other.
@@ -39,9 +39,10 @@ CONTACT = {
 
 #: Camera name -> (position [m], look-at point [m]) in base.
 CAMERAS = {
-    'overview': ((1.6, -1.3, 1.2), (0.35, 0.0, 0.40)),
+    'overview': ((-0.15, -1.45, 1.15), (0.45, 0.0, 0.35)),
     'side': ((0.45, -1.7, 0.60), (0.45, 0.0, 0.40)),
-    'front': ((1.9, 0.0, 0.75), (0.35, 0.0, 0.40)),
+    'back': ((-0.9, -0.25, 0.95), (0.50, 0.0, 0.40)),
+    'front': ((1.9, 0.3, 0.75), (0.35, 0.0, 0.40)),
     'closeup': ((0.20, -0.55, 0.65), (0.55, 0.0, 0.43)),
 }
 

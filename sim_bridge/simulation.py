@@ -45,16 +45,21 @@ class Simulation:
     ft_bias : array-like, shape (6,), optional. F/T bias [N, Nm].
     ft_inertia_compensation : bool. See :class:`~sim_bridge.ft_sensor.FTSensor`.
     seed : int. Seed of the noise generator (runs are deterministic for a seed).
+    model : mujoco.MjModel, optional. A model from ``mujoco_model.build_spec`` (e.g. with
+        extra bodies for a test) used instead of building one; ``timestep`` and the
+        scales are then ignored.
     """
 
     def __init__(self, scene='empty', tool=None, *, q0=None, timestep=0.001,
                  damping_scale=1.0, friction_scale=1.0, ft_noise=(0.0, 0.0), ft_bias=None,
                  ft_inertia_compensation=True, seed=0, hold_stiffness=HOLD_STIFFNESS,
-                 hold_damping=HOLD_DAMPING):
+                 hold_damping=HOLD_DAMPING, model=None):
         self.scene = scene
         self.tool = scenes.scene_tool(scene) if tool is None else tool
-        self.model = build_model(scene, self.tool, timestep=timestep,
-                                 damping_scale=damping_scale, friction_scale=friction_scale)
+        if model is None:
+            model = build_model(scene, self.tool, timestep=timestep,
+                                damping_scale=damping_scale, friction_scale=friction_scale)
+        self.model = model
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINT_NAMES])
@@ -66,6 +71,12 @@ class Simulation:
         self.sensor = FTSensor(m, self.data, noise_std=ft_noise, bias=ft_bias,
                                inertia_compensation=ft_inertia_compensation, rng=self.rng)
         self.hand_body_id = m.body('panda_link7').id
+        # Gravity compensation acts on the robot, sensor and tool (their weights are
+        # "configured" in the arm), not on anything else (a test weight, say).
+        self._gravcomp_bodies = np.array([
+            i for i in range(m.nbody) if m.body(i).name.startswith('panda_link')
+            or m.body(i).name in ('flange', 'ft_sensor', 'tool', 'tcp')])
+        m.body_gravcomp[:] = 0.0
         self.tcp_site_id = m.site('tcp').id
         self.hold_stiffness = np.asarray(hold_stiffness, dtype=float).copy()
         self.hold_damping = np.asarray(hold_damping, dtype=float).copy()
@@ -149,7 +160,7 @@ class Simulation:
 
     def _set_gravcomp(self, on):
         if on != self._gravcomp_on:
-            self.model.body_gravcomp[:] = 1.0 if on else 0.0
+            self.model.body_gravcomp[self._gravcomp_bodies] = 1.0 if on else 0.0
             self._gravcomp_on = on
             mujoco.mj_passive(self.model, self.data)   # refresh qfrc_passive for this step
 
