@@ -14,6 +14,7 @@ Errors are :class:`DemoBagError` (a ``ValueError``) whose message names the file
 problem; repairable defects (NaN samples, zero or non-unit quaternions, gaps) are
 repaired and reported through the ``warn`` callback.
 """
+import functools
 import os
 from pathlib import Path
 
@@ -34,7 +35,9 @@ class DemoBagError(ValueError):
     """A demonstration bag that cannot be used; the message names the file."""
 
 
+@functools.lru_cache(maxsize=None)
 def _typestore():
+    """The Jazzy typestore, one per process (it caches compiled (de)serialisers)."""
     from rosbags.typesys import Stores, get_typestore
     return get_typestore(Stores.ROS2_JAZZY)
 
@@ -310,6 +313,10 @@ class DemoBagWriter:
         self._P, self._Q = t['geometry_msgs/msg/Point'], t['geometry_msgs/msg/Quaternion']
         self._V3, self._W = t['geometry_msgs/msg/Vector3'], t['geometry_msgs/msg/Wrench']
         self._WSt = t['geometry_msgs/msg/WrenchStamped']
+
+    def set_custom_data(self, key, value):
+        """Set (or update) one metadata.yaml ``custom_data`` entry; allowed until close()."""
+        self._writer.set_custom_data(str(key), str(value))
 
     def add_raw_topic(self, topic, msgtype):
         """Register a topic for :meth:`write_raw` (idempotent)."""

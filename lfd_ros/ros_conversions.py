@@ -9,7 +9,9 @@ import math
 import numpy as np
 
 __all__ = ['pose_from_msg', 'fill_pose_msg', 'wrench_from_msg', 'fill_wrench_msg',
-           'stamp_to_sec', 'sec_to_stamp', 'fill_stamp', 'float_array_from_msg']
+           'stamp_to_sec', 'sec_to_stamp', 'fill_stamp', 'float_array_from_msg',
+           'stamp_to_ns', 'pose_from_ros_list', 'ParamSpec', 'declare_parameters',
+           'read_parameters']
 
 
 def stamp_to_sec(stamp):
@@ -86,3 +88,140 @@ def float_array_from_msg(msg, sizes, field='data'):
     if not np.all(np.isfinite(data)):
         raise ValueError(f'{field}: non-finite value')
     return data
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time -> integer nanoseconds (exact, no float rounding)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def pose_from_ros_list(values, what='pose'):
+    """7 numbers ``x, y, z, qx, qy, qz, qw`` (ROS order) -> (position (3,), quaternion wxyz (4,)).
+
+    Raises ValueError naming ``what`` for a wrong length, a non-finite value or a zero
+    quaternion; a non-unit quaternion is normalised (a parameter typed by hand).
+    """
+    vals = np.asarray(list(values), dtype=float)
+    if vals.size != 7:
+        raise ValueError(f'{what}: {vals.size} values, expected 7 (x,y,z,qx,qy,qz,qw)')
+    if not np.all(np.isfinite(vals)):
+        raise ValueError(f'{what}: non-finite value')
+    quat = np.array([vals[6], vals[3], vals[4], vals[5]])
+    n = float(np.linalg.norm(quat))
+    if n < 1e-9:
+        raise ValueError(f'{what}: zero quaternion names no orientation')
+    return vals[:3].copy(), quat / n
+
+
+# --------------------------------------------------------------------- node parameters
+class ParamSpec:
+    """Description and constraints of one node parameter (its default lives in config/).
+
+    Parameters
+    ----------
+    description : str
+        One line, with the unit.
+    low, high : float or int, optional
+        Inclusive range (enforced by rclpy on every set).
+    choices : sequence of str, optional
+        Allowed string values (enforced by :func:`declare_parameters`' on-set callback).
+    kind : {'double_array', 'string_array', 'integer_array'}, optional
+        Needed only when the default is an empty list (its type cannot be inferred).
+    """
+
+    __slots__ = ('description', 'low', 'high', 'choices', 'kind')
+
+    def __init__(self, description, low=None, high=None, choices=(), kind=None):
+        self.description = description
+        self.low, self.high = low, high
+        self.choices = tuple(choices)
+        self.kind = kind
+
+
+def _param_type(name, default, spec):
+    from rclpy.parameter import Parameter
+    if isinstance(default, (list, tuple)) and not default:
+        kinds = {'double_array': Parameter.Type.DOUBLE_ARRAY,
+                 'string_array': Parameter.Type.STRING_ARRAY,
+                 'integer_array': Parameter.Type.INTEGER_ARRAY}
+        if spec.kind not in kinds:
+            raise ValueError(f'parameter {name}: empty default needs ParamSpec.kind')
+        return kinds[spec.kind]
+    return Parameter.Type.from_parameter_value(default)
+
+
+def declare_parameters(node, specs, defaults):
+    """Declare every parameter of ``specs`` on ``node`` with its default from ``defaults``.
+
+    Each gets a ParameterDescriptor with the description and, where given, a range
+    (``floating_point_range`` / ``integer_range``) or a list of choices; an on-set
+    callback rejects values outside ``choices``. Empty-list defaults are declared with
+    their explicit type, so ``-p goal:=[1.0, ...]`` and ``goal: []`` both work.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    specs : dict of str -> ParamSpec
+    defaults : dict of str -> value
+        Flattened ``ros__parameters`` of the node's config file
+        (:func:`lfd_ros.params.default_params`); every spec needs a default.
+
+    Returns
+    -------
+    dict of str -> value
+        The values in effect (defaults overridden by params files and ``-p``).
+    """
+    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                    SetParametersResult)
+    from rclpy.exceptions import ParameterUninitializedException
+    from rclpy.parameter import Parameter
+    for name, spec in specs.items():
+        if name not in defaults:
+            raise KeyError(f'parameter {name}: no default in the config file')
+        default = defaults[name]
+        ptype = _param_type(name, default, spec)
+        desc = ParameterDescriptor(name=name, type=ptype.value, description=spec.description)
+        if spec.choices:
+            desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+        if spec.low is not None or spec.high is not None:
+            if ptype == Parameter.Type.DOUBLE:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(-1e300 if spec.low is None else spec.low),
+                    to_value=float(1e300 if spec.high is None else spec.high), step=0.0)]
+            elif ptype == Parameter.Type.INTEGER:
+                desc.integer_range = [IntegerRange(
+                    from_value=int(-2**62 if spec.low is None else spec.low),
+                    to_value=int(2**62 if spec.high is None else spec.high), step=1)]
+        if isinstance(default, (list, tuple)) and not default:
+            node.declare_parameter(name, ptype, desc)
+            try:
+                node.get_parameter(name).value
+            except ParameterUninitializedException:  # no override: the empty default
+                node.set_parameters([Parameter(name, ptype, [])])
+        else:
+            node.declare_parameter(name, default, desc)
+    choices = {n: s.choices for n, s in specs.items() if s.choices}
+
+    def check_choices(params):
+        for p in params:
+            if p.name in choices and p.value not in choices[p.name]:
+                return SetParametersResult(successful=False, reason=(
+                    f'{p.name}: {p.value!r}, expected one of {", ".join(choices[p.name])}'))
+        return SetParametersResult(successful=True)
+
+    if choices:
+        node.add_on_set_parameters_callback(check_choices)
+        for n, allowed in choices.items():
+            if node.get_parameter(n).value not in allowed:
+                raise ValueError(f'parameter {n}: {node.get_parameter(n).value!r}, expected '
+                                 f'one of {", ".join(allowed)}')
+    return read_parameters(node, specs)
+
+
+def read_parameters(node, names):
+    """{name: value} of the node's current parameters (lists as Python lists)."""
+    out = {}
+    for name in names:
+        v = node.get_parameter(name).value
+        out[name] = list(v) if hasattr(v, 'tolist') or isinstance(v, tuple) else v
+    return out

@@ -1,0 +1,23 @@
+# lfd_recorder parameters (node "recorder"). See lfd_ros/recorder_node.py for the pairing rule.
+recorder:
+  ros__parameters:
+    # bags go to <demo_dir>/<task>/demo_NNN (NNN = next free index; never overwritten)
+    demo_dir: ~/lfd_demos
+    task: watering
+    # paired pose + wrench samples per second [Hz] (thesis 3.1: 100 Hz)
+    rate: 100.0
+    # rosbag2 storage plugin: mcap or sqlite3
+    storage: mcap
+    # also record every received message, unpaired, under raw_prefix (/raw/franka/ee_pose, ...)
+    record_raw: true
+    raw_prefix: /raw
+    # input topics (and the names of the paired topics in the bag)
+    pose_topic: /franka/ee_pose
+    wrench_topic: /ft_sensor/wrench
+    # a pose and a wrench pair only if their stamps differ by at most this [s]
+    # (learner.yaml pair_tolerance reads the bag with the same 6 ms)
+    max_pair_age: 0.006
+    # recent wrench messages searched for the stamp closest to the pose (1 kHz: 64 ms)
+    wrench_buffer: 64
+    # wall time without a valid pose or wrench before warning that its publisher is gone [s]
+    stale_timeout: 0.5

@@ -1,0 +1,470 @@
+"""lfd_recorder: record demonstrations (paired pose + wrench at a fixed rate) into rosbag2 bags.
+
+    lfd_recorder --ros-args -p demo_dir:=/tmp/demos -p task:=watering
+    # then: recorder/start ... recorder/stop   (std_srvs/Trigger), once per demonstration
+
+One bag per demonstration, ``<demo_dir>/<task>/demo_NNN`` with NNN one more than the
+highest index already there (an existing demonstration is never overwritten). The bag
+holds
+
+* ``pose_topic`` (geometry_msgs/PoseStamped) and ``wrench_topic``
+  (geometry_msgs/WrenchStamped): the *paired samples*, one of each per sample with the
+  same header stamp, at ``rate`` -- what ``lfd-learn`` reads;
+* with ``record_raw``, every message as it arrived (CDR bytes, unvalidated, receive time
+  on the node clock as the bag time, like ``ros2 bag record``) under ``raw_prefix``
+  (default ``/raw/franka/ee_pose``, ``/raw/ft_sensor/wrench``), so that replaying the bag
+  does not mix the raw streams into the paired topics;
+* ``custom_data`` in metadata.yaml: task, rate, topics, frames, start time, sample
+  count, gap count, missed grid points, rejected pairs, dropped messages.
+
+Pairing rule (:class:`PairSampler`)
+-----------------------------------
+Sampling runs on the *header stamps* of the poses, i.e. on the clock of the publisher
+(simulated time for the sim, the robot's clock on hardware) -- not on when this node
+happens to run, so it is deterministic under load and needs no ``use_sim_time``:
+
+1. The sample grid is ``G_k = G_0 + k / rate``, ``G_0`` the stamp of the first valid pose
+   stamped after ``start`` (node clock; poses queued before it are skipped when their
+   stamps are on the node clock, see :meth:`Recorder._stamped_before_start`). A pose is sampled when its stamp is the first to reach the next grid
+   point (with a 1 kHz publisher and 100 Hz: every 10th pose, stamp within 1 ms after
+   G_k). A pose that passes several grid points at once leaves those as *missed* grid
+   points; each such jump is one *gap*. A publisher that stops produces no sample (no
+   stale duplicates); the samples so far stay.
+2. The pose is paired with the wrench whose header stamp is closest to the pose stamp
+   (earlier or later; ties: the earlier) among the last ``wrench_buffer`` valid
+   wrenches, once that choice is final: when a wrench stamped at or after the pose
+   arrives, or a pose stamped more than ``max_pair_age`` later, or on stop.
+3. If ``|t_wrench - t_pose| > max_pair_age`` the sample is not written (rejected pair,
+   counted); otherwise it is written with the *pose* stamp as the sample stamp (header
+   and bag time).
+
+Subscriptions use ``qos.RECORD`` (best effort like the publishers, deep queue, so a
+briefly busy recorder loses no message). Messages with NaN/inf fields or a zero
+quaternion are dropped (counted, warned at most once a second), never paired. With no
+valid pose or wrench for ``stale_timeout`` seconds of wall time the node warns that the
+publisher seems gone.
+
+Stopping: ``recorder/stop``, SIGINT (Ctrl-C) or SIGTERM all close the bag (metadata.yaml
+written, so it is readable): rclpy's signal handlers (SIGINT and SIGTERM) end ``spin``
+with ExternalShutdownException (KeyboardInterrupt is handled the same way) and ``main``
+closes the bag in ``finally`` -- every sample written before the signal is in it.
+"""
+import datetime
+import math
+import os
+import re
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_srvs.srv import Trigger
+
+from lfd_ros import qos
+from lfd_ros.bag_io import POSE_TYPE, WRENCH_TYPE, DemoBagError, DemoBagWriter
+from lfd_ros.params import default_params
+from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, pose_from_msg, stamp_to_ns,
+                                     wrench_from_msg)
+
+__all__ = ['Recorder', 'PairSampler', 'closest_stamp', 'next_demo_path', 'main', 'PARAMS']
+
+NODE = 'recorder'
+_NS = 1_000_000_000
+
+PARAMS = {
+    'demo_dir': ParamSpec('root of the demonstration directories; bags go to '
+                          '<demo_dir>/<task>/demo_NNN (~ is expanded)'),
+    'task': ParamSpec('task name: sub-directory of demo_dir and "task" custom data of the bag '
+                      '(lfd-learn takes the selection matrix from it)'),
+    'rate': ParamSpec('sample rate of the paired samples [Hz] (thesis: 100 Hz)', 1.0, 1000.0),
+    'storage': ParamSpec('rosbag2 storage plugin of new bags', choices=('mcap', 'sqlite3')),
+    'record_raw': ParamSpec('also record every received pose/wrench message, unpaired, '
+                            'under raw_prefix'),
+    'raw_prefix': ParamSpec('namespace prefix of the raw topics in the bag '
+                            '(raw poses on <raw_prefix><pose_topic>)'),
+    'pose_topic': ParamSpec('geometry_msgs/PoseStamped TCP pose to record (frame base); '
+                            'also its topic name in the bag'),
+    'wrench_topic': ParamSpec('geometry_msgs/WrenchStamped contact wrench to record; also its '
+                              'topic name in the bag'),
+    'max_pair_age': ParamSpec('largest |pose stamp - wrench stamp| [s] of a written pair',
+                              0.0, 1.0),
+    'wrench_buffer': ParamSpec('number of recent wrenches searched for the stamp closest to '
+                               'the pose', 1, 100000),
+    'stale_timeout': ParamSpec('wall time [s] without a valid pose or wrench before warning '
+                               'that its publisher is gone', 0.01, 3600.0),
+}
+
+_DEMO_RE = re.compile(r'^demo_(\d+)$')
+
+
+def next_demo_path(task_dir):
+    """``<task_dir>/demo_NNN`` with NNN one above the highest existing index (000 if none)."""
+    used = [int(m.group(1)) for m in map(_DEMO_RE.match, os.listdir(task_dir)) if m] \
+        if os.path.isdir(task_dir) else []
+    return os.path.join(task_dir, f'demo_{max(used, default=-1) + 1:03d}')
+
+
+def closest_stamp(stamps_ns, t_ns):
+    """Index of the stamp closest to ``t_ns`` (ties: the earlier stamp); None if empty.
+
+    The stamps need not be sorted (messages may arrive out of order).
+    """
+    best, best_d = None, None
+    for i, t in enumerate(stamps_ns):
+        d = abs(t - t_ns)
+        if best is None or d < best_d or (d == best_d and t < stamps_ns[best]):
+            best, best_d = i, d
+    return best
+
+
+class PairSampler:
+    """Stamp-grid sampling and pose/wrench pairing of the module docstring (no ROS inside).
+
+    Feed valid poses and wrenches in arrival order; each call returns the samples that
+    became final, as ``(t_ns, position (3,), quaternion wxyz (4,), wrench (6,))``.
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate [Hz].
+    max_pair_age : float
+        Largest |pose stamp - wrench stamp| [s] of a pair.
+    wrench_buffer : int
+        Number of recent wrenches kept for pairing.
+    """
+
+    def __init__(self, rate, max_pair_age, wrench_buffer=64):
+        self.rate = float(rate)
+        self.max_pair_age_ns = int(round(max_pair_age * _NS))
+        self.wrenches = deque(maxlen=int(wrench_buffer))  # (stamp_ns, wrench (6,))
+        self.g0_ns = None      # stamp of the first sample: grid origin
+        self.k_next = 0        # index of the next grid point to fill
+        self.pending = None    # pose waiting for its wrench: (t_ns, pos, quat)
+        self.n_samples = 0
+        self.missed = 0        # grid points passed without a sample
+        self.gaps = 0          # jumps over one or more grid points
+        self.rejected = 0      # poses without a wrench within max_pair_age
+        self.max_pair_dt_ns = 0
+        self.t_first_ns = self.t_last_ns = None
+
+    def _grid(self, k):
+        return self.g0_ns + int(round(k * _NS / self.rate))
+
+    def add_pose(self, t_ns, position, quat_wxyz):
+        out = []
+        if self.pending is not None and t_ns > self.pending[0] + self.max_pair_age_ns:
+            out += self._finish()
+        if self.g0_ns is None:
+            self.g0_ns = t_ns
+        if t_ns < self._grid(self.k_next):
+            return out  # between grid points (or older than the last sample): not sampled
+        k = math.floor((t_ns - self.g0_ns) * self.rate / _NS)
+        while self._grid(k + 1) <= t_ns:
+            k += 1
+        while k > self.k_next and self._grid(k) > t_ns:
+            k -= 1
+        if k > self.k_next:
+            self.missed += k - self.k_next
+            self.gaps += 1
+        self.k_next = k + 1
+        out += self._finish()  # a previous pose still waiting: final now
+        self.pending = (int(t_ns), position, quat_wxyz)
+        if self.wrenches and max(t for t, _ in self.wrenches) >= t_ns:
+            out += self._finish()
+        return out
+
+    def add_wrench(self, t_ns, wrench):
+        self.wrenches.append((int(t_ns), wrench))
+        if self.pending is not None and t_ns >= self.pending[0]:
+            return self._finish()
+        return []
+
+    def flush(self):
+        """Finish a pose still waiting for its wrench (on stop)."""
+        return self._finish()
+
+    def _finish(self):
+        if self.pending is None:
+            return []
+        t_ns, pos, quat = self.pending
+        self.pending = None
+        i = closest_stamp([t for t, _ in self.wrenches], t_ns)
+        dt = None if i is None else abs(self.wrenches[i][0] - t_ns)
+        if dt is None or dt > self.max_pair_age_ns:
+            self.rejected += 1
+            return []
+        self.max_pair_dt_ns = max(self.max_pair_dt_ns, dt)
+        self.n_samples += 1
+        if self.t_first_ns is None:
+            self.t_first_ns = t_ns
+        self.t_last_ns = t_ns
+        return [(t_ns, pos, quat, self.wrenches[i][1])]
+
+
+class _Stream:
+    """Arrival bookkeeping of one input topic (for the stale-publisher warning)."""
+
+    def __init__(self, topic):
+        self.topic = topic
+        self.last_rx = time.monotonic()  # wall time of the last *valid* message
+        self.warned = False
+        self.n_invalid = 0
+        self.frame_id = ''
+
+
+class Recorder(Node):
+    """The ``recorder`` node (see module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE, **kwargs)
+        self.p = declare_parameters(self, PARAMS, default_params(NODE))
+        self._pose_topic, self._wrench_topic = self.p['pose_topic'], self.p['wrench_topic']
+        self._pose = _Stream(self._pose_topic)
+        self._wrench = _Stream(self._wrench_topic)
+        self._writer = None     # DemoBagWriter of the recording in progress
+        self._sampler = None    # its PairSampler
+        self._started = None
+        self._t_start_ns = None     # node clock at start: older poses are not recorded
+        self._clock_agrees = None   # pose stamps on the node clock? (decided per recording)
+        # Raw subscriptions: the CDR bytes go to the bag as they are, then get decoded.
+        self.create_subscription(PoseStamped, self._pose_topic, self._on_pose,
+                                 qos.RECORD, raw=True)
+        self.create_subscription(WrenchStamped, self._wrench_topic, self._on_wrench,
+                                 qos.RECORD, raw=True)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._warm_up()
+        self.get_logger().info(
+            f'ready: {self._pose_topic} + {self._wrench_topic} -> '
+            f'{os.path.expanduser(self.p["demo_dir"])}/<task>/demo_NNN; '
+            'call ~/start and ~/stop')
+
+    @staticmethod
+    def _warm_up():
+        """Write one throw-away sample, so rosbags builds its serialisers now and not
+        during the first samples of a recording."""
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix='lfd_recorder_') as d:
+            with DemoBagWriter(os.path.join(d, 'warm_up')) as w:
+                w.write_sample(0, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(6))
+
+    @property
+    def recording(self):
+        return self._writer is not None
+
+    # ------------------------------------------------------------------ inputs
+    def _raw_topic(self, topic):
+        return self.p['raw_prefix'].rstrip('/') + '/' + topic.lstrip('/')
+
+    def _on_pose(self, data):
+        if self.recording and self.p['record_raw']:
+            self._writer.write_raw(self._raw_topic(self._pose_topic), data,
+                                   self.get_clock().now().nanoseconds)
+        try:
+            msg = deserialize_message(data, PoseStamped)
+            pos, quat = pose_from_msg(msg)
+        except (ValueError, TypeError) as exc:
+            self._invalid(self._pose, exc)
+            return
+        self._pose.frame_id = msg.header.frame_id
+        self._fresh(self._pose)
+        if self.recording:
+            t_ns = stamp_to_ns(msg.header.stamp)
+            if self._t_start_ns is not None and not self._stamped_before_start(t_ns):
+                self._write(self._sampler.add_pose(t_ns, pos, quat))
+
+    def _stamped_before_start(self, t_ns):
+        """True for a pose stamped before ``start`` (queued while it ran) on the node clock.
+
+        The first pose decides whether its stamps and the node clock are one clock (within
+        1 s); if not (e.g. a sim publishing /clock but use_sim_time false) nothing is
+        filtered and a warning names the offset.
+        """
+        if self._clock_agrees is None:
+            offset = (t_ns - self._t_start_ns) / _NS
+            self._clock_agrees = abs(offset) < 1.0
+            if not self._clock_agrees:
+                self.get_logger().warning(
+                    f'{self._pose_topic} stamps are {offset:+.3f} s from the node clock '
+                    '(use_sim_time?); recording every pose from now on')
+        return self._clock_agrees and t_ns < self._t_start_ns
+
+    def _on_wrench(self, data):
+        if self.recording and self.p['record_raw']:
+            self._writer.write_raw(self._raw_topic(self._wrench_topic), data,
+                                   self.get_clock().now().nanoseconds)
+        try:
+            msg = deserialize_message(data, WrenchStamped)
+            wrench = wrench_from_msg(msg)
+        except (ValueError, TypeError) as exc:
+            self._invalid(self._wrench, exc)
+            return
+        self._wrench.frame_id = msg.header.frame_id
+        self._fresh(self._wrench)
+        if self.recording:
+            self._write(self._sampler.add_wrench(stamp_to_ns(msg.header.stamp), wrench))
+
+    def _write(self, samples):
+        for t_ns, pos, quat, wrench in samples:
+            self._writer.write_sample(t_ns, pos, quat, wrench)
+
+    def _invalid(self, stream, exc):
+        stream.n_invalid += 1
+        self.get_logger().warning(f'{stream.topic}: malformed message dropped ({exc}); '
+                                  f'{stream.n_invalid} so far', throttle_duration_sec=1.0)
+
+    def _fresh(self, stream):
+        stream.last_rx = time.monotonic()
+        if stream.warned:
+            stream.warned = False
+            self.get_logger().info(f'{stream.topic}: messages again')
+
+    def _watchdog(self):
+        if not self.recording:
+            return
+        now = time.monotonic()
+        for s in (self._pose, self._wrench):
+            age = now - s.last_rx
+            if age > self.p['stale_timeout'] and not s.warned:
+                s.warned = True
+                self.get_logger().warning(
+                    f'{s.topic}: no valid message for {age:.2f} s -- publisher gone? '
+                    f'No new samples until it is back; the {self._sampler.n_samples} '
+                    f'samples so far stay in {self._writer.path}')
+
+    # ------------------------------------------------------------------ services
+    def _on_start(self, request, response):
+        if self.recording:
+            response.success = False
+            response.message = (f'already recording to {self._writer.path} '
+                                f'({self._sampler.n_samples} samples); call stop first')
+            return response
+        try:
+            path = self.start_recording()
+        except (OSError, ValueError, DemoBagError) as exc:
+            response.success = False
+            response.message = f'cannot start recording: {exc}'
+            self.get_logger().error(response.message)
+            return response
+        response.success = True
+        response.message = f'recording to {path} at {self._sampler.rate:g} Hz'
+        return response
+
+    def _on_stop(self, request, response):
+        if not self.recording:
+            response.success = False
+            response.message = 'not recording'
+            return response
+        response.success = True
+        response.message = self.finish_recording('stopped by service')
+        return response
+
+    def start_recording(self):
+        """Open the next ``demo_NNN`` bag; returns its path."""
+        self.p.update({k: self.get_parameter(k).value for k in
+                       ('demo_dir', 'task', 'rate', 'storage', 'record_raw', 'raw_prefix',
+                        'max_pair_age', 'stale_timeout')})
+        task = self.p['task'].strip()
+        if not task or os.sep in task or task in ('.', '..'):
+            raise ValueError(f'task {task!r}: expected a plain name')
+        task_dir = os.path.join(os.path.expanduser(self.p['demo_dir']), task)
+        os.makedirs(task_dir, exist_ok=True)
+        rate = float(self.p['rate'])
+        self._started = datetime.datetime.now(datetime.timezone.utc).isoformat()
+        custom = {'task': task, 'rate': f'{rate:g}', 'pose_topic': self._pose_topic,
+                  'wrench_topic': self._wrench_topic,
+                  'pose_frame': self._pose.frame_id or 'base',
+                  'wrench_frame': self._wrench.frame_id or 'base',
+                  'start_time': self._started, 'recorder': 'lfd_recorder',
+                  'pairing': (f'first pose at/after each 1/rate grid point of the pose '
+                              f'stamps + wrench closest in stamp, |dt| <= '
+                              f'{self.p["max_pair_age"]:g} s; sample stamp = pose stamp')}
+        for _ in range(100):  # another recorder may take the same index: try the next
+            path = next_demo_path(task_dir)
+            try:
+                writer = DemoBagWriter(path, storage=self.p['storage'], custom_data=custom,
+                                       pose_topic=self._pose_topic,
+                                       wrench_topic=self._wrench_topic,
+                                       frame_id=custom['pose_frame'])
+                break
+            except DemoBagError:
+                if not os.path.exists(path):
+                    raise
+        else:
+            raise OSError(f'{task_dir}: no free demo_NNN name')
+        if self.p['record_raw']:
+            raw = [self._raw_topic(t) for t in (self._pose_topic, self._wrench_topic)]
+            writer.add_raw_topic(raw[0], POSE_TYPE)
+            writer.add_raw_topic(raw[1], WRENCH_TYPE)
+            writer.set_custom_data('raw_topics', ','.join(raw))
+        self._sampler = PairSampler(rate, self.p['max_pair_age'], self.p['wrench_buffer'])
+        for s in (self._pose, self._wrench):  # a publisher dead before start: warn at once
+            s.warned = False
+            s.n_invalid = 0
+        self._writer = writer
+        self._t_start_ns = self.get_clock().now().nanoseconds
+        self._clock_agrees = None
+        self.get_logger().info(f'recording to {path} at {rate:g} Hz')
+        return path
+
+    def finish_recording(self, reason):
+        """Close the bag (idempotent); returns the summary line (path + counts)."""
+        writer, smp = self._writer, self._sampler
+        if writer is None:
+            return 'not recording'
+        self._write(smp.flush())
+        self._writer = None
+        dur = 0.0 if smp.t_first_ns is None else (smp.t_last_ns - smp.t_first_ns) / _NS
+        counts = {'sample_count': smp.n_samples, 'gap_count': smp.gaps,
+                  'missed_samples': smp.missed, 'rejected_pairs': smp.rejected,
+                  'dropped_pose_msgs': self._pose.n_invalid,
+                  'dropped_wrench_msgs': self._wrench.n_invalid,
+                  'duration_s': f'{dur:.6f}', 'stop_reason': reason,
+                  'pose_frame': self._pose.frame_id or 'base',
+                  'wrench_frame': self._wrench.frame_id or 'base'}
+        if smp.t_first_ns is not None:
+            counts['first_stamp_ns'] = smp.t_first_ns
+            counts['last_stamp_ns'] = smp.t_last_ns
+        for k, v in counts.items():
+            writer.set_custom_data(k, v)
+        writer.close()
+        summary = (f'{writer.path}: {smp.n_samples} samples over {dur:.3f} s, '
+                   f'{smp.gaps} gap(s) ({smp.missed} missed samples), '
+                   f'{smp.rejected} rejected pairs, dropped malformed messages: '
+                   f'{self._pose.n_invalid} pose, {self._wrench.n_invalid} wrench; '
+                   f'max pair |dt| {smp.max_pair_dt_ns / 1e6:.3f} ms ({reason})')
+        if smp.n_samples == 0:  # (rclpy: one severity per logging call site)
+            self.get_logger().warning('closed ' + summary)
+        else:
+            self.get_logger().info('closed ' + summary)
+        return summary
+
+    def destroy_node(self):
+        self.finish_recording('node shut down')
+        return super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Recorder()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            # SIGINT/SIGTERM end spin (rclpy's handlers): close the bag before exiting.
+            node.finish_recording('SIGINT/SIGTERM or shutdown')
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,301 @@
+"""lfd_recorder as a real process: bags against a known published motion.
+
+A FakeSim in the test process publishes /clock, /franka/ee_pose and /ft_sensor/wrench at
+1 kHz; the pose is a known function of its stamp and every wrench carries its own stamp,
+so the bag contents are checked sample by sample against what was published (and opened
+with rosbags directly, not only through lfd_ros.bag_io).
+"""
+import itertools
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from lfd_ros.bag_io import read_demonstration
+from lfd_ros.launch import ProcessGroup, pick_domain_id
+from lfd_ros.recorder_node import PairSampler, closest_stamp
+
+from rclpy_harness import NS, FakeSim, RosHarness, linear_pose, wait_log
+
+RATE = 100.0
+_domains = itertools.count(1)
+
+
+def _domain():
+    return pick_domain_id(os.getpid() * 13 + next(_domains))
+
+
+def _read_bag(path):
+    """{topic: [(bag_time_ns, msg), ...]} and custom_data, with rosbags alone."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out = {}
+    with Reader(path) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
+    with open(os.path.join(path, 'metadata.yaml'), encoding='utf-8') as f:
+        custom = yaml.safe_load(f)['rosbag2_bagfile_information']['custom_data']
+    return out, custom
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+
+
+@pytest.fixture
+def ros():
+    """(ProcessGroup, RosHarness, sims list) on a fresh domain; all torn down afterwards."""
+    group = ProcessGroup(domain_id=_domain())
+    group.__enter__()
+    h = RosHarness(group.domain_id)
+    sims = []
+    try:
+        yield group, h, sims
+    finally:
+        for sim in sims:
+            sim.stop()
+        group.__exit__(None, None, None)
+        h.close()
+
+
+def _start_recorder(group, tmp_path, **params):
+    p = {'demo_dir': str(tmp_path), 'task': 'watering', 'use_sim_time': True}
+    p.update(params)
+    return group.start('lfd_recorder', params=p)
+
+
+def _grid_reference(raw_pose_msgs, g0, rate=RATE):
+    """Stamps [s] the pairing rule selects from received poses: the first valid pose at
+    or after each grid point g0 + k / rate; and the number of jumps over grid points."""
+    t = np.array(sorted(_stamp_ns(m) for _, m in raw_pose_msgs
+                        if np.isfinite(m.pose.position.x)))
+    g0_ns = int(round(g0 * NS))
+    t = t[t >= g0_ns]
+    grid = g0_ns + np.round(np.arange(0, (t[-1] - g0_ns) * rate / NS + 1) * NS / rate)
+    chosen = np.unique(np.searchsorted(t, grid, side='left'))
+    chosen = chosen[chosen < len(t)]
+    jumps = np.diff(np.searchsorted(grid, t[chosen], side='right'))
+    return t[chosen] / NS, int(np.sum(jumps > 1))
+
+
+def _check_samples(msgs_pose, msgs_wrench, sim, max_pair_age=0.006):
+    """Each paired sample equals what FakeSim published at its stamp; returns stamps [s]."""
+    stamps = np.array([_stamp_ns(m) for _, m in msgs_pose])
+    assert len(msgs_wrench) == len(msgs_pose)
+    assert np.array_equal(stamps, [_stamp_ns(m) for _, m in msgs_wrench])
+    dts = []
+    for (_, pm), (_, wm) in zip(msgs_pose, msgs_wrench):
+        t = (_stamp_ns(pm) - sim.t0_ns) / NS
+        pos, quat = linear_pose(t)
+        p, o = pm.pose.position, pm.pose.orientation
+        np.testing.assert_allclose([p.x, p.y, p.z], pos, atol=1e-12)
+        np.testing.assert_allclose([o.w, o.x, o.y, o.z], quat, atol=1e-12)
+        # the paired wrench is one FakeSim published, within max_pair_age of the pose
+        dts.append(wm.wrench.force.x - t)
+        assert (wm.wrench.force.y, wm.wrench.torque.z) == (1.0, 0.3)
+    dts = np.array(dts)
+    assert np.all(np.abs(dts) <= max_pair_age + 1e-9), np.abs(dts).max()
+    # FakeSim stamps wrenches 0.4 ms after the pose: the closest one, unless it was late
+    assert np.median(np.abs(dts)) <= 0.6e-3 + 1e-9
+    return stamps / NS
+
+
+def test_closest_stamp_matches_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        stamps = rng.integers(0, 50, size=rng.integers(1, 20))
+        t = int(rng.integers(-5, 55))
+        d = np.abs(stamps - t)
+        ref = min(np.flatnonzero(d == d.min()), key=lambda i: (stamps[i], i))
+        i = closest_stamp(list(stamps), t)
+        assert d[i] == d.min() and stamps[i] == stamps[ref]
+    assert closest_stamp([], 3) is None
+
+
+def test_pair_sampler_against_brute_force():
+    """Grid sampling and closest-stamp pairing vs a numpy formulation of the same rule."""
+    rng = np.random.default_rng(7)
+    ms = 1_000_000
+    for trial in range(20):
+        n = 600
+        t_pose = 10**9 + np.cumsum(rng.integers(1 * ms, 3 * ms, n))   # jittery ~500 Hz
+        t_wr = 10**9 + np.cumsum(rng.integers(0, 2 * ms, 2 * n))      # jittery ~1 kHz
+        keep = rng.random(2 * n) > 0.05                               # 5 % lost
+        t_wr = t_wr[keep]
+        if trial % 4 == 0:
+            t_wr = t_wr[(t_wr < t_pose[200]) | (t_wr > t_pose[260])]  # wrench dead a while
+        events = [(t, 'p', i) for i, t in enumerate(t_pose)] + \
+                 [(t, 'w', i) for i, t in enumerate(t_wr)]
+        # arrival order: stamp plus a random latency (each stream stays in order)
+        lat = {'p': rng.integers(0, 2 * ms), 'w': rng.integers(0, 2 * ms)}
+        events.sort(key=lambda e: (e[0] + lat[e[1]], e[1]))
+        smp = PairSampler(rate=100.0, max_pair_age=0.006, wrench_buffer=10**6)
+        out = []
+        for t, kind, i in events:
+            if kind == 'p':
+                out += smp.add_pose(t, np.array([i, 0, 0.0]), np.array([1.0, 0, 0, 0]))
+            else:
+                out += smp.add_wrench(t, np.array([t, 0, 0, 0, 0, 0.0]))
+        out += smp.flush()
+        # reference: the first pose at/after each 10 ms grid point from the first pose
+        grid = t_pose[0] + np.arange(0, t_pose[-1] - t_pose[0] + 1, 10 * ms)
+        chosen = np.unique(np.searchsorted(t_pose, grid, side='left'))
+        d = np.abs(t_wr[None, :] - t_pose[chosen][:, None])
+        j = np.argmin(d, axis=1)  # ties: the earlier stamp (first in sorted order)
+        ok = d[np.arange(len(chosen)), j] <= 6 * ms
+        assert [int(s[1][0]) for s in out] == list(chosen[ok])
+        assert [int(s[3][0]) for s in out] == list(t_wr[j[ok]])
+        assert smp.rejected == int(np.sum(~ok)) and smp.n_samples == int(np.sum(ok))
+        jumps = np.diff(np.searchsorted(grid, t_pose[chosen], side='right'))
+        assert smp.gaps == int(np.sum(jumps > 1))
+        assert smp.missed == int(np.sum(jumps - 1))
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
+    group, h, sims = ros
+    sim = FakeSim(h).start()
+    sims.append(sim)
+    rec = _start_recorder(group, tmp_path)
+    try:
+        h.call('/recorder/start', timeout=15.0)  # discovery; stop again below
+    except TimeoutError:
+        pytest.fail('recorder did not come up:\n' + rec.log_text())
+    h.call('/recorder/stop')
+    t_req = sim.now
+    resp = h.call('/recorder/start')
+    t_a = sim.now
+    assert resp.success, resp.message
+    assert resp.message.endswith('at 100 Hz') and 'demo_001' in resp.message
+    time.sleep(2.5)
+    t_b = sim.now
+    rec.signal(sig)
+    rc = rec.popen.wait(10)
+    sim.stop()
+    assert rc == 0, rec.log_text()
+    bag = tmp_path / 'watering' / 'demo_001'
+    msgs, custom = _read_bag(str(bag))
+    stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+    n = len(stamps)
+    expected = (t_b - t_a) * RATE
+    assert abs(n - expected) <= 0.01 * expected, (n, expected, stamps[0] - t_a,
+                                                  stamps[-1] - t_b)
+    # the samples are exactly the grid selection applied to the poses the recorder
+    # received (its raw topic): none missing, none extra, none duplicated
+    raw = msgs['/raw/franka/ee_pose']
+    ref, ref_gaps = _grid_reference(raw, stamps[0])
+    assert np.array_equal(stamps, ref[:n]) and len(ref) - n <= 1, (len(ref), n)
+    assert int(custom['gap_count']) == ref_gaps
+    # every sample up to the signal is in the bag, none from before the start request
+    assert stamps[-1] >= t_b - 0.02 and t_req - 0.001 <= stamps[0] <= t_a + 0.011, (
+        stamps[[0, -1]], t_req, t_a, t_b)
+    assert n == round((stamps[-1] - stamps[0]) * RATE) + 1
+    assert int(custom['sample_count']) == n
+    assert custom['task'] == 'watering' and float(custom['rate']) == RATE
+    assert custom['pose_frame'] == 'base' and 'SIGINT/SIGTERM' in custom['stop_reason']
+    assert len(raw) >= 0.9 * (t_b - t_a) * 1000, len(raw)
+    assert len(msgs['/raw/ft_sensor/wrench']) >= 0.9 * (t_b - t_a) * 1000
+    print(f'\n{signal.Signals(sig).name}: {n} samples over {t_b - t_a:.3f} s sim time '
+          f'(expected {expected:.1f}, error {100 * (n - expected) / expected:+.2f} %), '
+          f'{len(raw)} raw poses')
+
+
+def test_stop_service_indices_and_malformed_input(tmp_path, ros):
+    group, h, sims = ros
+    sim = FakeSim(h, nan_every=50).start()  # a NaN pose every 50 ms
+    sims.append(sim)
+    rec = _start_recorder(group, tmp_path, storage='sqlite3')
+    resp = h.call('/recorder/stop', timeout=15.0)
+    assert not resp.success and resp.message == 'not recording'
+    time.sleep(0.3)
+    t_req = [sim.now]   # sim time just before each start and stop request ...
+    first = h.call('/recorder/start')
+    t_resp = [sim.now]  # ... and just after its response
+    assert first.success and str(tmp_path / 'watering' / 'demo_000') in first.message
+    again = h.call('/recorder/start')
+    assert not again.success and 'already recording' in again.message
+    time.sleep(1.5)
+    t_req.append(sim.now)
+    stop = h.call('/recorder/stop')
+    t_resp.append(sim.now)
+    assert stop.success, stop.message
+    bag0 = str(tmp_path / 'watering' / 'demo_000')
+    assert stop.message.startswith(bag0 + ':') and ' samples over ' in stop.message
+    size0 = sorted((f, os.path.getsize(os.path.join(bag0, f))) for f in os.listdir(bag0))
+    t_req.append(sim.now)
+    second = h.call('/recorder/start')
+    t_resp.append(sim.now)
+    assert second.success and 'demo_001' in second.message
+    time.sleep(0.5)
+    t_req.append(sim.now)
+    stop2 = h.call('/recorder/stop')
+    t_resp.append(sim.now)
+    assert stop2.success
+    assert rec.alive()
+    log = rec.log_text()
+    sim.stop()
+    assert 'malformed message dropped' in log
+    # demo_000 untouched by the second recording
+    assert size0 == sorted((f, os.path.getsize(os.path.join(bag0, f))) for f in os.listdir(bag0))
+    for i, bag in enumerate((bag0, str(tmp_path / 'watering' / 'demo_001'))):
+        msgs, custom = _read_bag(bag)
+        stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+        assert not set((stamps * NS).round().astype(int)) & set(sim.nan_stamps)
+        ref, _ = _grid_reference(msgs['/raw/franka/ee_pose'], stamps[0])
+        assert np.array_equal(stamps, ref[:len(stamps)]) and len(ref) - len(stamps) <= 1
+        # the samples cover the time between the start and the stop request, no more
+        t0_req, t0_resp, t1_req, t1_resp = t_req[2 * i], t_resp[2 * i], t_req[2 * i + 1], \
+            t_resp[2 * i + 1]
+        assert t0_req - 1e-3 <= stamps[0] <= t0_resp + 0.011, (stamps[0], t0_req, t0_resp)
+        assert t1_req - 0.011 <= stamps[-1] <= t1_resp + 1e-3, (stamps[-1], t1_req, t1_resp)
+        n_nan = sum(1 for t in sim.nan_stamps if stamps[0] * NS <= t <= stamps[-1] * NS)
+        assert int(custom['dropped_pose_msgs']) >= 0.8 * n_nan > 0
+        # the bag reads back through lfd_ros.bag_io; the motion is linear in t (slerp at a
+        # constant rate about z), so the resampled demonstration equals it to rounding
+        demo = read_demonstration(bag)
+        t_abs = demo.meta['t0_stamp'] + demo.t - sim.t0
+        ref = [linear_pose(t) for t in t_abs]
+        np.testing.assert_allclose(demo.position, [r[0] for r in ref], atol=1e-9)
+        np.testing.assert_allclose(demo.quaternion, [r[1] for r in ref], atol=1e-9)
+        assert demo.meta['custom_data']['task'] == 'watering'
+        assert len(demo) == int(custom['sample_count'])
+
+
+def test_publisher_dies_mid_demo(tmp_path, ros):
+    group, h, sims = ros
+    sim = FakeSim(h, publish_clock=False).start()
+    sims.append(sim)
+    rec = _start_recorder(group, tmp_path, use_sim_time=False, stale_timeout=0.3)
+    t_req = sim.now
+    h.call('/recorder/start', timeout=15.0)
+    time.sleep(1.0)
+    sim.silent.set()  # the publisher dies: no pose, no wrench (its clock goes on)
+    t_death = sim.now
+    log = wait_log(rec, 'publisher gone', 3.0)
+    assert 'publisher gone' in log and '/franka/ee_pose' in log
+    time.sleep(0.3)
+    sim.silent.clear()  # ... and comes back
+    t_back = sim.now
+    time.sleep(0.5)
+    stop = h.call('/recorder/stop')
+    assert stop.success
+    assert rec.alive()
+    log = rec.log_text()
+    sim.stop()
+    msgs, custom = _read_bag(str(tmp_path / 'watering' / 'demo_000'))
+    stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+    assert np.all(np.diff(stamps) > 0)  # no stale duplicate while the publisher was gone
+    before = stamps[stamps <= t_death + 1e-9]
+    assert before[0] >= t_req - 1e-3 and before[-1] >= t_death - 0.011  # samples kept
+    ref, ref_gaps = _grid_reference(msgs['/raw/franka/ee_pose'], stamps[0])
+    assert np.array_equal(stamps, ref[:len(stamps)]) and len(ref) - len(stamps) <= 1
+    assert not np.any((stamps > t_death + 1e-9) & (stamps < t_back - 1e-9))
+    assert np.sum(stamps > t_death) >= 30  # samples resume with the publisher
+    assert int(custom['gap_count']) == ref_gaps >= 1
+    missed = int(custom['missed_samples'])
+    assert abs(missed - (t_back - t_death) * RATE) <= 2, (missed, t_back - t_death)
+    assert 'messages again' in log
