@@ -37,7 +37,7 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=7', 'pytest-timeout'],
-        'bench': ['dtaidistance', 'movement_primitives', 'pytransform3d'],  # mp imports pytransform3d
+        'bench': ['dtaidistance', 'dtw-python', 'movement_primitives', 'pytransform3d'],  # mp imports pytransform3d
     },
     zip_safe=True,
     maintainer='lfd_ros developers',

@@ -71,64 +71,69 @@ def _check_demo(d, what):
             raise ValueError(f'{d.source or what}: non-finite values in {name}')
 
 
-def _gram_sq_dist(a, b, out):
-    """``out[n, m] = ||a[n] - b[m]||^2`` for ``a`` (N, k), ``b`` (M, k); returns the scale.
+def _gram_sq_dist(a, b, out, factor=1.0):
+    """``out[n, m] = factor * ||a[n] - b[m]||^2`` for ``a`` (N, k), ``b`` (M, k).
 
-    One BLAS product of augmented vectors ``[-2 a, |a|^2, 1] . [b, 1, |b|^2]``: no
-    (N, M, k) temporary and a single pass over the (N, M) output. The data are centred on
-    a common mean first, which keeps the rounding error relative to their spread.
+    One BLAS product of augmented vectors ``[-2 a, |a|^2, 1] . [b, 1, |b|^2]`` (scaled by
+    ``factor``): no (N, M, k) temporary and a single pass over the (N, M) output. The
+    data are centred on a common mean first, which keeps the rounding error relative to
+    their spread. Returns that spread (the largest centred norms, added), unscaled.
     """
     centre = 0.5 * (a.mean(axis=0) + b.mean(axis=0))
     a = a - centre
     b = b - centre
     na = np.einsum('ij,ij->i', a, a)
     nb = np.einsum('ij,ij->i', b, b)
-    ones_a = np.ones((a.shape[0], 1))
-    ones_b = np.ones((b.shape[0], 1))
-    np.matmul(np.hstack([-2.0 * a, na[:, None], ones_a]),
-              np.hstack([b, ones_b, nb[:, None]]).T, out=out)
+    lhs = factor * np.hstack([-2.0 * a, na[:, None], np.ones((a.shape[0], 1))])
+    rhs = np.hstack([b, np.ones((b.shape[0], 1)), nb[:, None]])
+    np.matmul(lhs, rhs.T, out=out)
     np.maximum(out, 0.0, out=out)
     return float(np.sqrt(na.max() + nb.max()))
 
 
-def _pairwise_norm(a, b, out):
-    """``out[n, m] = ||a[n] - b[m]||`` (2) for ``a`` (N, k), ``b`` (M, k), into ``out``."""
-    scale = _gram_sq_dist(a, b, out)
+def _pairwise_norm(a, b, out, weight=1.0):
+    """``out[n, m] = weight * ||a[n] - b[m]||`` (2) for ``a`` (N, k), ``b`` (M, k)."""
+    scale = _gram_sq_dist(a, b, out, factor=weight * weight)
     np.sqrt(out, out=out)
     if scale > 0.0:
-        _refine(out, out < _REFINE_REL * scale, a, b,
-                lambda x, y: np.linalg.norm(x - y, axis=-1))
+        _refine(out, out < _REFINE_REL * weight * scale, a, b,
+                lambda x, y: weight * np.linalg.norm(x - y, axis=-1))
     return out
 
 
-def _pairwise_arc(qa, qb, out):
-    """``out[n, m] = quaternion.distance(qa[n], qb[m])`` (3) [rad], into ``out``.
+def _pairwise_arc(qa, qb, out, weight=1.0):
+    """``out[n, m] = weight * quaternion.distance(qa[n], qb[m])`` (3) [rad].
 
     Unit quaternions with angle phi between them in R^4 have chord
-    ``|qa - qb| = 2 sin(phi/2)`` and ``|qa + qb| = sqrt(4 - |qa - qb|^2)``; the geodesic
-    with the sign flip is ``2 arcsin(min(|qa - qb|, |qa + qb|) / 2)`` in [0, pi/2]. Both
-    sets are first flipped into the hemisphere of ``qa[0]`` so that the chords of nearby
-    orientations are small and come out accurate from the centred Gram form (``arccos`` of
-    the dot product would lose ~1e-8 rad near 0). The rare pairs that are nearly antipodal
-    after the flip are recomputed with :func:`quaternion.distance`.
+    ``|qa - qb| = 2 sin(phi/2)``; the geodesic with the sign flip is
+    ``min(phi, pi - phi)`` in [0, pi/2]. Both sets are first flipped into the hemisphere
+    of ``qa[0]`` so that the chords of nearby orientations are small and come out accurate
+    from the centred Gram form (``arccos`` of the dot product would lose ~1e-8 rad near
+    0). Pairs that are nearly antipodal after the flip (possible only if both lie near the
+    hemisphere's border) are recomputed with :func:`quaternion.distance`.
     """
     ref = qa[0]
-    qa = np.where((qa @ ref)[:, None] < 0.0, -qa, qa)
-    qb = np.where((qb @ ref)[:, None] < 0.0, -qb, qb)
-    scale = _gram_sq_dist(qa, qb, out)       # out = chord^2 in [0, 4]
-    np.minimum(out, 4.0, out=out)
-    antipodal = out > 4.0 - (_REFINE_REL * max(scale, 1.0)) ** 2
-    out *= 0.25
+    dot_a, dot_b = qa @ ref, qb @ ref
+    qa = np.where(dot_a[:, None] < 0.0, -qa, qa)
+    qb = np.where(dot_b[:, None] < 0.0, -qb, qb)
+    scale = _gram_sq_dist(qa, qb, out, factor=0.25)   # out = sin^2(phi / 2) in [0, 1]
+    np.minimum(out, 1.0, out=out)
+    tol = _REFINE_REL * max(scale, 1.0)
+    # |qa + qb| < tol needs qa.ref and qb.ref (both >= 0 after the flip) below tol
+    antipodal = None
+    if min(np.abs(dot_a).min(), np.abs(dot_b).min()) < tol:
+        antipodal = out > 1.0 - 0.25 * tol * tol
     np.sqrt(out, out=out)                     # sin(phi / 2)
     small = out < 0.5 * _REFINE_REL * scale
     np.arcsin(out, out=out)                   # phi / 2 in [0, pi/2]
-    # shortest arc min(phi, pi - phi) = pi/2 - |phi - pi/2|, in place (no temporaries)
+    # weight * min(phi, pi - phi) = weight * (pi/2 - 2 |phi/2 - pi/4|), in place
     out -= 0.25 * np.pi
     np.abs(out, out=out)
-    out *= -2.0
-    out += 0.5 * np.pi
-    small |= antipodal
-    _refine(out, small, qa, qb, quat.distance)
+    out *= -2.0 * weight
+    out += 0.5 * np.pi * weight
+    if antipodal is not None:
+        small |= antipodal
+    _refine(out, small, qa, qb, lambda x, y: weight * quat.distance(x, y))
     return out
 
 
@@ -193,15 +198,12 @@ def cost_matrix(a, b, weights=DTWWeights()):
         if w == 0.0:
             continue
         if first:  # write the first channel in place: one (N, M) buffer fewer to touch
-            dist(xa, xb, cost)
-            cost *= w
+            dist(xa, xb, cost, weight=w)
             first = False
             continue
         if buf is None:
             buf = np.empty((n, m))
-        dist(xa, xb, buf)
-        buf *= w
-        cost += buf
+        cost += dist(xa, xb, buf, weight=w)
     return cost
 
 
