@@ -1,6 +1,12 @@
 # lfd_learner / lfd-learn parameters. Defaults are the thesis' Appendix B values.
 learner:
   ros__parameters:
+    # lfd_learner node only (lfd-learn takes bags and output on its command line):
+    # learner/learn reads the bags under <demo_dir>/<task> and writes model_path
+    demo_dir: ~/lfd_demos
+    task: watering           # empty: the bags directly in demo_dir, task from their metadata
+    model_path: ~/lfd_models/{task}.npz   # "{task}" is replaced by the task name
+    frame_id: base           # frame of the published mean path (/lfd/mean_path)
     # topics read from demonstration bags
     pose_topic: /franka/ee_pose
     wrench_topic: /ft_sensor/wrench

@@ -14,8 +14,12 @@ holds
   on the node clock as the bag time, like ``ros2 bag record``) under ``raw_prefix``
   (default ``/raw/franka/ee_pose``, ``/raw/ft_sensor/wrench``), so that replaying the bag
   does not mix the raw streams into the paired topics;
-* ``custom_data`` in metadata.yaml: task, rate, topics, frames, start time, sample
-  count, gap count, missed grid points, rejected pairs, dropped messages.
+* ``custom_data`` in metadata.yaml (keys as in the bundled example bags where they
+  overlap): ``task``, ``rate_hz``, ``pose_topic``, ``wrench_topic``, ``frame`` (of the
+  poses), ``wrench_frame``, ``start_time`` (UTC, ISO 8601), ``first_stamp_ns``,
+  ``last_stamp_ns``, ``duration_s``, ``sample_count``, ``gap_count``, ``missed_samples``,
+  ``rejected_pairs``, ``dropped_pose_msgs``, ``dropped_wrench_msgs``, ``raw_topics``,
+  ``pairing``, ``stop_reason``.
 
 Pairing rule (:class:`PairSampler`)
 -----------------------------------
@@ -377,9 +381,9 @@ class Recorder(Node):
         os.makedirs(task_dir, exist_ok=True)
         rate = float(self.p['rate'])
         self._started = datetime.datetime.now(datetime.timezone.utc).isoformat()
-        custom = {'task': task, 'rate': f'{rate:g}', 'pose_topic': self._pose_topic,
+        custom = {'task': task, 'rate_hz': f'{rate:g}', 'pose_topic': self._pose_topic,
                   'wrench_topic': self._wrench_topic,
-                  'pose_frame': self._pose.frame_id or 'base',
+                  'frame': self._pose.frame_id or 'base',
                   'wrench_frame': self._wrench.frame_id or 'base',
                   'start_time': self._started, 'recorder': 'lfd_recorder',
                   'pairing': (f'first pose at/after each 1/rate grid point of the pose '
@@ -391,7 +395,7 @@ class Recorder(Node):
                 writer = DemoBagWriter(path, storage=self.p['storage'], custom_data=custom,
                                        pose_topic=self._pose_topic,
                                        wrench_topic=self._wrench_topic,
-                                       frame_id=custom['pose_frame'])
+                                       frame_id=custom['frame'])
                 break
             except DemoBagError:
                 if not os.path.exists(path):
@@ -426,7 +430,7 @@ class Recorder(Node):
                   'dropped_pose_msgs': self._pose.n_invalid,
                   'dropped_wrench_msgs': self._wrench.n_invalid,
                   'duration_s': f'{dur:.6f}', 'stop_reason': reason,
-                  'pose_frame': self._pose.frame_id or 'base',
+                  'frame': self._pose.frame_id or 'base',
                   'wrench_frame': self._wrench.frame_id or 'base'}
         if smp.t_first_ns is not None:
             counts['first_stamp_ns'] = smp.t_first_ns

@@ -195,8 +195,8 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
         stamps[[0, -1]], t_req, t_a, t_b)
     assert n == round((stamps[-1] - stamps[0]) * RATE) + 1
     assert int(custom['sample_count']) == n
-    assert custom['task'] == 'watering' and float(custom['rate']) == RATE
-    assert custom['pose_frame'] == 'base' and 'SIGINT/SIGTERM' in custom['stop_reason']
+    assert custom['task'] == 'watering' and float(custom['rate_hz']) == RATE
+    assert custom['frame'] == 'base' and 'SIGINT/SIGTERM' in custom['stop_reason']
     assert len(raw) >= 0.9 * (t_b - t_a) * 1000, len(raw)
     assert len(msgs['/raw/ft_sensor/wrench']) >= 0.9 * (t_b - t_a) * 1000
     print(f'\n{signal.Signals(sig).name}: {n} samples over {t_b - t_a:.3f} s sim time '
