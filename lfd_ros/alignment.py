@@ -34,7 +34,8 @@ __all__ = ['DTWWeights', 'cost_matrix', 'dtw', 'align_to', 'align_all']
 # so every entry is accurate to ~1e-10 * scale in its unit.
 _REFINE_REL = 1e-5
 
-@dataclass
+
+@dataclass(frozen=True)
 class DTWWeights:
     """Unit weights of the DTW cost (1), Appendix B defaults.
 
@@ -48,6 +49,8 @@ class DTWWeights:
         W^F [1/N].
     torque : float
         W^T [1/Nm].
+
+    Frozen, so that the shared default instance cannot be changed by a caller.
     """
 
     position: float = 1.0
@@ -60,7 +63,7 @@ class DTWWeights:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f'DTW weight {name} must be finite and >= 0, got {v}')
-            setattr(self, name, v)
+            object.__setattr__(self, name, v)
 
 
 def _check_demo(d, what):
