@@ -21,3 +21,5 @@ recorder:
     wrench_buffer: 64
     # wall time without a valid pose or wrench before warning that its publisher is gone [s]
     stale_timeout: 0.5
+    # on stop / SIGINT / SIGTERM: wall time to wait for queued poses stamped before the stop [s]
+    stop_drain_timeout: 0.5

@@ -28,8 +28,8 @@ Sampling runs on the *header stamps* of the poses, i.e. on the clock of the publ
 happens to run, so it is deterministic under load and needs no ``use_sim_time``:
 
 1. The sample grid is ``G_k = G_0 + k / rate``, ``G_0`` the stamp of the first valid pose
-   stamped after ``start`` (node clock; poses queued before it are skipped when their
-   stamps are on the node clock, see :meth:`Recorder._stamped_before_start`). A pose is sampled when its stamp is the first to reach the next grid
+   received after ``start`` (DDS reception time: poses still queued from before are
+   not recorded). A pose is sampled when its stamp is the first to reach the next grid
    point (with a 1 kHz publisher and 100 Hz: every 10th pose, stamp within 1 ms after
    G_k). A pose that passes several grid points at once leaves those as *missed* grid
    points; each such jump is one *gap*. A publisher that stops produces no sample (no
@@ -48,25 +48,32 @@ quaternion are dropped (counted, warned at most once a second), never paired. Wi
 valid pose or wrench for ``stale_timeout`` seconds of wall time the node warns that the
 publisher seems gone.
 
-Stopping: ``recorder/stop``, SIGINT (Ctrl-C) or SIGTERM all close the bag (metadata.yaml
-written, so it is readable): rclpy's signal handlers (SIGINT and SIGTERM) end ``spin``
-with ExternalShutdownException (KeyboardInterrupt is handled the same way) and ``main``
-closes the bag in ``finally`` -- every sample written before the signal is in it.
+Stopping: ``recorder/stop``, SIGINT (Ctrl-C) or SIGTERM all end the recording at the
+instant they arrive and close the bag (metadata.yaml written, so it is readable).
+Messages received before that instant but still queued are processed first (at most
+``stop_drain_timeout`` s of wall time), so a loaded machine does not cut the end of a
+demonstration off; ``stop`` answers once the bag is closed. ``main`` installs its own
+SIGINT/SIGTERM handlers for this (a second signal closes at once), and also closes the
+bag in ``finally`` for any other exit.
 """
 import datetime
 import math
 import os
 import re
+import signal
 import time
 from collections import deque
 
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from lfd_ros import qos
@@ -101,6 +108,8 @@ PARAMS = {
                                'the pose', 1, 100000),
     'stale_timeout': ParamSpec('wall time [s] without a valid pose or wrench before warning '
                                'that its publisher is gone', 0.01, 3600.0),
+    'stop_drain_timeout': ParamSpec('on stop/SIGINT/SIGTERM, wall time [s] to wait for queued '
+                                    'poses stamped before the stop', 0.0, 10.0),
 }
 
 _DEMO_RE = re.compile(r'^demo_(\d+)$')
@@ -233,15 +242,17 @@ class Recorder(Node):
         self._writer = None     # DemoBagWriter of the recording in progress
         self._sampler = None    # its PairSampler
         self._started = None
-        self._t_start_ns = None     # node clock at start: older poses are not recorded
-        self._clock_agrees = None   # pose stamps on the node clock? (decided per recording)
+        self._rx_start_ns = 0       # system time of start: messages received before are not
+        self._stopping = None       # (system time ns, reason, monotonic s, Future) on stop
         # Raw subscriptions: the CDR bytes go to the bag as they are, then get decoded.
         self.create_subscription(PoseStamped, self._pose_topic, self._on_pose,
                                  qos.RECORD, raw=True)
         self.create_subscription(WrenchStamped, self._wrench_topic, self._on_wrench,
                                  qos.RECORD, raw=True)
         self.create_service(Trigger, '~/start', self._on_start)
-        self.create_service(Trigger, '~/stop', self._on_stop)
+        # stop awaits the drain of the queue: reentrant, so the subscriptions run meanwhile
+        self.create_service(Trigger, '~/stop', self._on_stop,
+                            callback_group=ReentrantCallbackGroup())
         self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._warm_up()
         self.get_logger().info(
@@ -266,62 +277,63 @@ class Recorder(Node):
     def _raw_topic(self, topic):
         return self.p['raw_prefix'].rstrip('/') + '/' + topic.lstrip('/')
 
-    def _on_pose(self, data):
-        if self.recording and self.p['record_raw']:
+    def _in_recording(self, info):
+        """Was this message received (by DDS, system clock) while recording?
+
+        Messages still queued from before ``start`` are not recorded; the first one
+        received after a stop request ends the drain (see :meth:`begin_stop`).
+        """
+        if self._writer is None:
+            return False
+        rx = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
+        rx = rx or time.time_ns()  # an rmw that does not fill it: processing time
+        if rx < self._rx_start_ns:
+            return False
+        if self._stopping is not None and rx >= self._stopping[0]:
+            self._complete_stop()
+            return False
+        return True
+
+    def _on_pose(self, data, info):
+        recording = self._in_recording(info)
+        if recording and self.p['record_raw']:
             self._writer.write_raw(self._raw_topic(self._pose_topic), data,
                                    self.get_clock().now().nanoseconds)
         try:
             msg = deserialize_message(data, PoseStamped)
             pos, quat = pose_from_msg(msg)
         except (ValueError, TypeError) as exc:
-            self._invalid(self._pose, exc)
+            self._invalid(self._pose, exc, recording)
             return
         self._pose.frame_id = msg.header.frame_id
         self._fresh(self._pose)
-        if self.recording:
-            t_ns = stamp_to_ns(msg.header.stamp)
-            if self._t_start_ns is not None and not self._stamped_before_start(t_ns):
-                self._write(self._sampler.add_pose(t_ns, pos, quat))
+        if recording:
+            self._write(self._sampler.add_pose(stamp_to_ns(msg.header.stamp), pos, quat))
 
-    def _stamped_before_start(self, t_ns):
-        """True for a pose stamped before ``start`` (queued while it ran) on the node clock.
-
-        The first pose decides whether its stamps and the node clock are one clock (within
-        1 s); if not (e.g. a sim publishing /clock but use_sim_time false) nothing is
-        filtered and a warning names the offset.
-        """
-        if self._clock_agrees is None:
-            offset = (t_ns - self._t_start_ns) / _NS
-            self._clock_agrees = abs(offset) < 1.0
-            if not self._clock_agrees:
-                self.get_logger().warning(
-                    f'{self._pose_topic} stamps are {offset:+.3f} s from the node clock '
-                    '(use_sim_time?); recording every pose from now on')
-        return self._clock_agrees and t_ns < self._t_start_ns
-
-    def _on_wrench(self, data):
-        if self.recording and self.p['record_raw']:
+    def _on_wrench(self, data, info):
+        recording = self._in_recording(info)
+        if recording and self.p['record_raw']:
             self._writer.write_raw(self._raw_topic(self._wrench_topic), data,
                                    self.get_clock().now().nanoseconds)
         try:
             msg = deserialize_message(data, WrenchStamped)
             wrench = wrench_from_msg(msg)
         except (ValueError, TypeError) as exc:
-            self._invalid(self._wrench, exc)
+            self._invalid(self._wrench, exc, recording)
             return
         self._wrench.frame_id = msg.header.frame_id
         self._fresh(self._wrench)
-        if self.recording:
+        if recording:
             self._write(self._sampler.add_wrench(stamp_to_ns(msg.header.stamp), wrench))
 
     def _write(self, samples):
         for t_ns, pos, quat, wrench in samples:
             self._writer.write_sample(t_ns, pos, quat, wrench)
 
-    def _invalid(self, stream, exc):
-        stream.n_invalid += 1
+    def _invalid(self, stream, exc, recording):
+        stream.n_invalid += recording
         self.get_logger().warning(f'{stream.topic}: malformed message dropped ({exc}); '
-                                  f'{stream.n_invalid} so far', throttle_duration_sec=1.0)
+                                  f'{stream.n_invalid} in this recording', throttle_duration_sec=1.0)
 
     def _fresh(self, stream):
         stream.last_rx = time.monotonic()
@@ -333,6 +345,10 @@ class Recorder(Node):
         if not self.recording:
             return
         now = time.monotonic()
+        if self._stopping is not None and now - self._stopping[2] > \
+                self.p['stop_drain_timeout']:
+            self._complete_stop()
+            return
         for s in (self._pose, self._wrench):
             age = now - s.last_rx
             if age > self.p['stale_timeout'] and not s.warned:
@@ -360,14 +376,38 @@ class Recorder(Node):
         response.message = f'recording to {path} at {self._sampler.rate:g} Hz'
         return response
 
-    def _on_stop(self, request, response):
-        if not self.recording:
+    async def _on_stop(self, request, response):
+        if not self.recording or self._stopping is not None:
             response.success = False
-            response.message = 'not recording'
+            response.message = 'not recording' if not self.recording else 'already stopping'
             return response
+        response.message = await self.begin_stop('stopped by service')
         response.success = True
-        response.message = self.finish_recording('stopped by service')
         return response
+
+    def begin_stop(self, reason):
+        """Stop now: messages received before this instant still get recorded.
+
+        Messages already queued (received by DDS while this node was busy) are processed
+        first; the bag is closed at the first message received after the stop request
+        (DDS reception time, system clock), or after ``stop_drain_timeout`` s of wall time.
+        Returns a Future whose result is the summary line.
+        """
+        fut = Future()
+        if not self.recording:
+            fut.set_result('not recording')
+            return fut
+        if self._stopping is not None:
+            return self._stopping[3]
+        self.p['stop_drain_timeout'] = self.get_parameter('stop_drain_timeout').value
+        self._stopping = (time.time_ns(), reason, time.monotonic(), fut)
+        if self.p['stop_drain_timeout'] <= 0.0:
+            self._complete_stop()
+        return fut
+
+    def _complete_stop(self):
+        _, reason, _, fut = self._stopping
+        fut.set_result(self.finish_recording(reason))
 
     def start_recording(self):
         """Open the next ``demo_NNN`` bag; returns its path."""
@@ -412,8 +452,7 @@ class Recorder(Node):
             s.warned = False
             s.n_invalid = 0
         self._writer = writer
-        self._t_start_ns = self.get_clock().now().nanoseconds
-        self._clock_agrees = None
+        self._rx_start_ns = time.time_ns()
         self.get_logger().info(f'recording to {path} at {rate:g} Hz')
         return path
 
@@ -424,6 +463,7 @@ class Recorder(Node):
             return 'not recording'
         self._write(smp.flush())
         self._writer = None
+        self._stopping = None
         dur = 0.0 if smp.t_first_ns is None else (smp.t_last_ns - smp.t_first_ns) / _NS
         counts = {'sample_count': smp.n_samples, 'gap_count': smp.gaps,
                   'missed_samples': smp.missed, 'rejected_pairs': smp.rejected,
@@ -455,19 +495,38 @@ class Recorder(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    """Spin the recorder; SIGINT/SIGTERM stop the recording (draining the queue) and exit.
+
+    rclpy's own signal handlers are replaced by Python ones: a first signal starts
+    :meth:`Recorder.begin_stop` and the loop keeps spinning until the bag is closed (at
+    most ``stop_drain_timeout`` s), a second one closes the bag at once.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    received = []
+    old = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
+           for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = Recorder()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        stop = None
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)  # returns at least every 50 ms
+            if received:
+                if stop is None:
+                    stop = node.begin_stop(f'{signal.Signals(received[0]).name} received')
+                if stop.done() or len(received) > 1:
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
-            # SIGINT/SIGTERM end spin (rclpy's handlers): close the bag before exiting.
-            node.finish_recording('SIGINT/SIGTERM or shutdown')
+            node.finish_recording('shutdown')  # no-op when already closed
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == '__main__':

@@ -181,9 +181,12 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     msgs, custom = _read_bag(str(bag))
     stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
     n = len(stamps)
+    # duration x rate within 1 %, the duration known to the test up to the time its start
+    # request took (t_a - t_req, the recorder starts somewhere in between)
     expected = (t_b - t_a) * RATE
-    assert abs(n - expected) <= 0.01 * expected, (n, expected, stamps[0] - t_a,
-                                                  stamps[-1] - t_b)
+    slack = (t_a - t_req) * RATE
+    assert -0.01 * expected <= n - expected <= 0.01 * expected + slack + 1, (
+        n, expected, slack, stamps[0] - t_a, stamps[-1] - t_b)
     # the samples are exactly the grid selection applied to the poses the recorder
     # received (its raw topic): none missing, none extra, none duplicated
     raw = msgs['/raw/franka/ee_pose']
@@ -196,12 +199,14 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     assert n == round((stamps[-1] - stamps[0]) * RATE) + 1
     assert int(custom['sample_count']) == n
     assert custom['task'] == 'watering' and float(custom['rate_hz']) == RATE
-    assert custom['frame'] == 'base' and 'SIGINT/SIGTERM' in custom['stop_reason']
+    assert custom['frame'] == 'base'
+    assert custom['stop_reason'] == f'{signal.Signals(sig).name} received'
     assert len(raw) >= 0.9 * (t_b - t_a) * 1000, len(raw)
     assert len(msgs['/raw/ft_sensor/wrench']) >= 0.9 * (t_b - t_a) * 1000
     print(f'\n{signal.Signals(sig).name}: {n} samples over {t_b - t_a:.3f} s sim time '
-          f'(expected {expected:.1f}, error {100 * (n - expected) / expected:+.2f} %), '
-          f'{len(raw)} raw poses')
+          f'(expected {expected:.1f}, error {100 * (n - expected) / expected:+.2f} %, '
+          f'start request latency {1e3 * (t_a - t_req):.0f} ms), span '
+          f'{stamps[-1] - stamps[0]:.3f} s, {len(raw)} raw poses')
 
 
 def test_stop_service_indices_and_malformed_input(tmp_path, ros):
@@ -262,7 +267,7 @@ def test_stop_service_indices_and_malformed_input(tmp_path, ros):
         np.testing.assert_allclose(demo.position, [r[0] for r in ref], atol=1e-9)
         np.testing.assert_allclose(demo.quaternion, [r[1] for r in ref], atol=1e-9)
         assert demo.meta['custom_data']['task'] == 'watering'
-        assert len(demo) == int(custom['sample_count'])
+        assert len(demo) == round((stamps[-1] - stamps[0]) * RATE) + 1
 
 
 def test_publisher_dies_mid_demo(tmp_path, ros):
