@@ -49,11 +49,27 @@ Design choices (the thesis leaves them open):
   ``s(t) = exp(-alpha t / tau)``, so the phase carries no integration error and the two
   integrators integrate exactly the same ODE.
 * Weights: ridge regression over all samples at once, ``(A^T A + lambda I) w = A^T f_d``
-  with ``lambda = regularization * trace(A^T A) / N`` (relative), one Cholesky
-  factorisation for all output dimensions.
+  with ``lambda = regularization * trace(A^T A) / N`` (relative), one banded Cholesky
+  factorisation for all output dimensions (``A^T A`` has bandwidth 16, see below).
+* Rest after the demonstration: (13)/(15) take ``x_g = x_d(T)``, a demonstration that
+  ends at rest at its goal. For ``t > tau`` the normalised basis is soon the last kernel
+  alone, so (10) becomes ``w_N s``, and the DMP comes to rest at the goal only if that
+  cancels the ``K (g - x_0) s`` term: ``w_N = g - x_0`` (orientation: ``-e_q0``). The fit
+  therefore fixes the last weight to that value and solves for the others. Left free,
+  ``w_N`` is set by the last few samples alone, carries their noise amplified by
+  ``1/s(tau) = e^alpha``, and the DMP drifts away from the goal after ``tau`` (38 mm on
+  the bundled watering mean demonstration; 0.3 mm with the constraint). After ``tau``
+  the remaining error to a *new* goal is that of (14) itself, about
+  ``K / (K - D alpha + alpha^2) |(g' - x_0') - (g - x_0)| s(t)`` (``2.8 * ... * s``).
 * Derivatives of the demonstration: ``np.gradient`` with the sample times (second-order
-  central differences, second-order one-sided at the ends; non-uniform spacing allowed),
-  applied twice for the second derivative.
+  central differences inside, first-order one-sided at the ends; non-uniform spacing
+  allowed), applied twice for the second derivative. The velocity of the first and the
+  last sample is set to 0 before the second pass: a DMP starts at rest
+  (``v(0) = z(0) = 0``) and ends at rest, and a one-sided difference of noisy samples
+  would otherwise hand the fit an initial velocity the DMP does not have. The free
+  response to that mismatch, ``~tau v_d(0) / (sqrt(K) e)``, dominated the reproduction
+  error of noisy demonstrations (0.1 mm white noise on a 10 s demonstration: 9.7 mm RMS
+  without, 0.3-0.4 mm with; the bundled watering mean: 0.86 mm -> 0.15 mm).
 * Basis evaluation: the normalised basis ``phi_i / sum phi`` is a softmax of the logits
   ``-h_i (s - c_i)^2`` and is computed as one (max subtracted), so it stays exact where
   every ``phi_i`` underflows (``t > tau``). Only the ``2*8+1`` kernels around the nearest
@@ -79,7 +95,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy import sparse
 from scipy.integrate import solve_ivp
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import solveh_banded
 
 from lfd_ros import quaternion as quat
 
@@ -300,27 +316,46 @@ class _Basis:
         return np.einsum('ml,mld->md', p, weights[idx])
 
 
-def _ridge(design, targets, regularization):
+def _ridge(design, targets, regularization, bandwidth, last=None):
     """Ridge regression ``(A^T A + lambda I)^-1 A^T Y`` with relative ``lambda``.
+
+    ``A^T A`` is banded (each row of ``A`` has one window of kernels), so it is solved by
+    a banded Cholesky factorisation (``scipy.linalg.solveh_banded``): O(N b^2), and free
+    of the multi-threaded BLAS that makes a dense 500x500 factorisation erratic on a
+    loaded machine.
 
     Parameters
     ----------
     design : sparse matrix, shape (m, N)
     targets : ndarray, shape (m, d)
+    regularization : float
+        ``lambda = regularization * trace(A^T A) / N``.
+    bandwidth : int
+        Number of super-diagonals of ``A^T A`` (window length - 1).
+    last : ndarray, shape (d,), optional
+        Fixed value of the last kernel's weights (solved for the others only).
 
     Returns
     -------
     weights : ndarray, shape (N, d)
     """
+    if last is not None:
+        design = sparse.csc_matrix(design)
+        targets = targets - design[:, -1].toarray() * last[None, :]
+        design = design[:, :-1]
+        return np.vstack([_ridge(design, targets, regularization, bandwidth), last])
     ata = (design.T @ design).toarray()
     n = ata.shape[0]
     lam = regularization * np.trace(ata) / n
     # a floor keeps kernels without any sample (short demonstrations) solvable
     ata[np.diag_indices(n)] += max(lam, 1e-300)
     aty = np.asarray(design.T @ targets)
+    u = min(bandwidth, n - 1)
+    band = np.zeros((u + 1, n))
+    for k in range(u + 1):
+        band[u - k, k:] = np.diagonal(ata, k)
     try:
-        return cho_solve(cho_factor(ata, lower=False, check_finite=False), aty,
-                         check_finite=False)
+        return solveh_banded(band, aty, check_finite=False)
     except np.linalg.LinAlgError:  # numerically singular even with the ridge term
         return np.linalg.lstsq(ata, aty, rcond=None)[0]
 
@@ -525,18 +560,23 @@ class PoseDMP:
         e0 = e[0]
 
         def derivatives(y):
-            dy = np.gradient(y, t, axis=0, edge_order=2)
-            return dy, np.gradient(dy, t, axis=0, edge_order=2)
+            dy = np.gradient(y, t, axis=0)
+            dy[0] = dy[-1] = 0.0  # a DMP starts and ends at rest (module docstring)
+            return dy, np.gradient(dy, t, axis=0)
 
         dx, ddx = derivatives(x)
         de, dde = derivatives(e)
         f_pos = -(g - x) + (d * tau * dx + tau * tau * ddx) / k + (g - x0) * s[:, None]  # (15)
         f_ori = e + (d * tau * de + tau * tau * dde) / k - e0 * s[:, None]  # consistent with (20)
+        # the last kernel alone drives (10) for t > tau: fix its weight to the value of
+        # rest at the goal, lim f/s = g - x_0, lim F/s = -e_q0 (see the module docstring)
         w_dmp = _ridge(self._basis.design(u, s, scale=s), np.hstack([f_pos, f_ori]),
-                       cfg.regularization)
+                       cfg.regularization, self._basis.length - 1,
+                       last=np.concatenate([g - x0, -e0]))
         profiles = [a for a in (w, sg) if a is not None]
         if profiles:
-            w_prof = _ridge(self._basis.design(u, s), np.hstack(profiles), cfg.regularization)
+            w_prof = _ridge(self._basis.design(u, s), np.hstack(profiles), cfg.regularization,
+                            self._basis.length - 1)
         self.start_position_, self.goal_position_ = x0.copy(), g.copy()
         self.start_quaternion_, self.goal_quaternion_ = q0, qg
         self.tau_ = tau

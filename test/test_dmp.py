@@ -198,6 +198,25 @@ def test_single_demonstration_path(demo):
     assert 'weights_sigma' not in d.to_arrays()
 
 
+def test_noisy_demonstration_reproduces_and_stays_at_the_goal(demo):
+    """White noise on the samples (0.1 mm, 0.5 mrad): the reproduction follows the clean
+    truth, and after tau the DMP rests at the goal instead of drifting away (the last
+    kernel alone drives (10) there; its weight is fixed to the rest value)."""
+    t, x, q, *_ = demo
+    rng = np.random.default_rng(5)
+    x_noisy = x + rng.normal(scale=1e-4, size=x.shape)
+    q_noisy = quat.multiply(quat.quat_from_rotvec(rng.normal(scale=5e-4, size=(t.size, 3))), q)
+    d = PoseDMP.fit(t, x_noisy, q_noisy)
+    traj = d.rollout(dt=0.01, t_end=2.0 * TAU)
+    n = t.size
+    assert rms(np.linalg.norm(traj.position[:n] - x, axis=1)) < 1e-3  # measured 0.42 mm
+    assert rms(angle(traj.quaternion[:n], q)) < 0.005  # measured 0.0019 rad
+    after_p = np.linalg.norm(traj.position[n - 1:] - d.goal_position_, axis=1)
+    after_o = angle(traj.quaternion[n - 1:], d.goal_quaternion_)
+    assert after_p.max() < 5e-3 and after_o.max() < 0.02  # measured 1.3 mm, 0.005 rad
+    assert after_p[-1] < 1e-4 and after_o[-1] < 1e-3
+
+
 def test_non_uniform_sampling(demo):
     t, x, q, *_ = demo
     rng = np.random.default_rng(3)
