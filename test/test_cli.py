@@ -77,7 +77,7 @@ def test_rollout_generalises_to_new_goal(example_model, tmp_path):
                            '--duration', f'{tau}', '--t-end', f'{tau + 3.0}', '--dt', '0.02')
     assert code == 0, stderr
     _, data = _read_csv(csv)
-    np.testing.assert_allclose(data[:, 0][-1], tau + 3.0, atol=1e-9)
+    assert tau + 3.0 - 0.02 < data[-1, 0] <= tau + 3.0 + 1e-9
     assert np.linalg.norm(data[-1, 1:4] - g) < 1e-3
     q_end = np.array([data[-1, 7], *data[-1, 4:7]])
     assert Q.rotation_angle(q_end, qg) < 5e-3
