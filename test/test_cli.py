@@ -73,11 +73,13 @@ def test_rollout_generalises_to_new_goal(example_model, tmp_path):
     goal = ','.join(f'{v:.12f}' for v in [*g, *Q.xyzw_from_wxyz(qg)])
     csv = str(tmp_path / 'g.csv')
     tau = 1.2 * model.dmp.tau_
+    # The DMP converges to a *new* goal after tau: the goal offset passes a critically damped
+    # filter with natural frequency sqrt(K)/tau (~1 rad/s here), so allow 8 s to settle.
     code, _, stderr = _cli('lfd_ros.cli.rollout', example_model, '-o', csv, '--goal', goal,
-                           '--duration', f'{tau}', '--t-end', f'{tau + 3.0}', '--dt', '0.02')
+                           '--duration', f'{tau}', '--t-end', f'{tau + 8.0}', '--dt', '0.02')
     assert code == 0, stderr
     _, data = _read_csv(csv)
-    assert tau + 3.0 - 0.02 < data[-1, 0] <= tau + 3.0 + 1e-9
+    assert tau + 8.0 - 0.02 < data[-1, 0] <= tau + 8.0 + 1e-9
     assert np.linalg.norm(data[-1, 1:4] - g) < 1e-3
     q_end = np.array([data[-1, 7], *data[-1, 4:7]])
     assert Q.rotation_angle(q_end, qg) < 5e-3
