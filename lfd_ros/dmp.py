@@ -59,8 +59,10 @@ Design choices (the thesis leaves them open):
   ``w_N`` is set by the last few samples alone, carries their noise amplified by
   ``1/s(tau) = e^alpha``, and the DMP drifts away from the goal after ``tau`` (38 mm on
   the bundled watering mean demonstration; 0.3 mm with the constraint). After ``tau``
-  the remaining error to a *new* goal is that of (14) itself, about
-  ``K / (K - D alpha + alpha^2) |(g' - x_0') - (g - x_0)| s(t)`` (``2.8 * ... * s``).
+  the remaining error to a *new* goal is that of (14) itself: the term
+  ``K ((g - x_0) - (g' - x_0')) s`` decays with the phase and leaves an offset of about
+  ``K / (K - D alpha + alpha^2) |(g' - x_0') - (g - x_0)| s(t)`` (gain 2.8 for K = 100,
+  alpha = 4; e.g. 2.2 mm for a 0.15 m goal shift 3 s after tau = 9.6 s).
 * Derivatives of the demonstration: ``np.gradient`` with the sample times (second-order
   central differences inside, first-order one-sided at the ends; non-uniform spacing
   allowed), applied twice for the second derivative. The velocity of the first and the
@@ -71,8 +73,9 @@ Design choices (the thesis leaves them open):
   error of noisy demonstrations (0.1 mm white noise on a 10 s demonstration: 9.7 mm RMS
   without, 0.3-0.4 mm with; the bundled watering mean: 0.86 mm -> 0.15 mm).
 * Basis evaluation: the normalised basis ``phi_i / sum phi`` is a softmax of the logits
-  ``-h_i (s - c_i)^2`` and is computed as one (max subtracted), so it stays exact where
-  every ``phi_i`` underflows (``t > tau``). Only the ``2*8+1`` kernels around the nearest
+  ``-h_i (s - c_i)^2`` and is computed as one (shifted by the largest logit where the
+  kernels would underflow), so it stays exact where every ``phi_i`` underflows
+  (``t > tau``). Only the ``2*8+1`` kernels around the nearest
   centre are evaluated: a kernel ``m`` centres away has relative weight ``~exp(-m^2)``,
   so the dropped terms are below ``exp(-81) ~ 1e-35`` of the kept ones. This makes an
   online step cost independent of the number of kernels.
@@ -301,7 +304,7 @@ class _Basis:
         return i0, p
 
     def design(self, u, s, scale=None):
-        """Sparse design matrix ``(m, N)``: row j = normalised basis at sample j (times ``scale``)."""
+        """Sparse design matrix ``(m, N)``: row j = normalised basis at sample j (x ``scale``)."""
         i0, p = self.batch(u, s)
         if scale is not None:
             p = p * np.asarray(scale, dtype=float)[:, None]
@@ -420,6 +423,17 @@ def fig5_demonstration(rate=100.0, duration=20.0, noise=1e-4, seed=0, start_quat
     which makes the ``|e_q| = 2 pi`` singularity at the turning point real (the axis of
     ``q_g * conj(q)`` is noise-dominated there).
 
+    Two properties of this demonstration worth knowing:
+
+    * The hold of correction ii only works while the orientation noise (about
+      ``pi * noise``) is well below ``theta_thres``: with ``noise = 1e-3`` the axis is still
+      noise-dominated where ``e_q`` leaves the held region, ``e_q`` jumps there (by 2.6 rad)
+      and the corrected reproduction deviates by 0.084 rad instead of 0.021 rad (the jump on
+      leaving the region that the thesis' discussion mentions).
+    * Start and goal are pi apart, so ``q_g . q_0`` is 0 up to rounding and the training
+      hemisphere of correction iii is decided by rounding; a goal given with the opposite
+      sign is still recognised exactly (negation is exact).
+
     Returns
     -------
     t : ndarray, shape (n,)
@@ -436,7 +450,8 @@ def fig5_demonstration(rate=100.0, duration=20.0, noise=1e-4, seed=0, start_quat
         u = np.clip(u, 0.0, 1.0)
         return u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
 
-    theta = np.where(t <= t1, -np.pi * mj(t / t1), -np.pi + 2.0 * np.pi * mj((t - t1) / (duration - t1)))
+    theta = np.where(t <= t1, -np.pi * mj(t / t1),
+                     -np.pi + 2.0 * np.pi * mj((t - t1) / (duration - t1)))
     axis = np.array([0.0, 0.0, 1.0]) + noise * rng.standard_normal((n, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     if start_quaternion is None:
@@ -462,8 +477,8 @@ def _unit_quaternions(name, value, shape, atol=1e-6):
     bad = ~quat.check_unit(q, atol=atol)
     if np.any(bad):
         n = np.linalg.norm(q, axis=-1)
-        raise ValueError(f'{name}: not a unit quaternion (norm {np.ravel(n)[np.ravel(bad)][0]:.6g}); '
-                         f'normalise it first')
+        first = np.ravel(n)[np.ravel(bad)][0]
+        raise ValueError(f'{name}: not a unit quaternion (norm {first:.6g}); normalise it first')
     return quat.normalize(q)
 
 

@@ -103,7 +103,8 @@ def test_quaternion_error_matches_scipy_and_has_no_flip():
     norms = np.linalg.norm(e, axis=1)
     assert np.all(norms <= 2 * np.pi + 1e-12)
     # same orientation as scipy's rotation from q to q_g
-    r = Rotation.from_quat(quat.xyzw_from_wxyz(qg)) * Rotation.from_quat(quat.xyzw_from_wxyz(q)).inv()
+    r = (Rotation.from_quat(quat.xyzw_from_wxyz(qg))
+         * Rotation.from_quat(quat.xyzw_from_wxyz(q)).inv())
     np.testing.assert_allclose(Rotation.from_rotvec(e).as_matrix(), r.as_matrix(), atol=1e-10)
     # no shortest-arc flip: q_g . q < 0  <=>  |e_q| > pi
     dots = np.einsum('ij,ij->i', qg, q)
@@ -153,7 +154,8 @@ def test_converges_to_any_goal_including_170_degrees(dmp):
         axis /= np.linalg.norm(axis)
         rot = Rotation.from_rotvec(np.deg2rad(deg) * axis)
         start_q = quat.normalize(rng.standard_normal(4))
-        goal_q = quat.wxyz_from_xyzw((rot * Rotation.from_quat(quat.xyzw_from_wxyz(start_q))).as_quat())
+        start_r = Rotation.from_quat(quat.xyzw_from_wxyz(start_q))
+        goal_q = quat.wxyz_from_xyzw((rot * start_r).as_quat())
         cases.append((rng.uniform(-0.5, 0.5, 3), start_q, rng.uniform(-0.5, 0.5, 3), goal_q))
     cases.append((None, None, None, quat.multiply(
         quat.quat_from_rotvec([0.0, np.deg2rad(170.0), 0.0]), dmp.start_quaternion_)))
@@ -180,10 +182,9 @@ def test_wrench_and_sigma_profiles(demo, dmp):
         # right at the end of the motion ...
         np.testing.assert_allclose(got[-1], ref[-1], atol=2e-3 * scale.max())
     # ... and held after it
-    np.testing.assert_allclose(traj.wrench[n:], np.tile(traj.wrench[n - 1], (traj.t.shape[0] - n, 1)),
-                               atol=1e-12)
-    np.testing.assert_allclose(traj.sigma[n:], np.tile(traj.sigma[n - 1], (traj.t.shape[0] - n, 1)),
-                               atol=1e-12)
+    after = traj.t.shape[0] - n
+    np.testing.assert_allclose(traj.wrench[n:], np.tile(traj.wrench[n - 1], (after, 1)), atol=1e-12)
+    np.testing.assert_allclose(traj.sigma[n:], np.tile(traj.sigma[n - 1], (after, 1)), atol=1e-12)
     assert np.all(traj.sigma >= 0.0)
 
 

@@ -20,9 +20,11 @@ def law27(sigma, k_min, k_max, s_min, s_max):
 
 
 def test_thesis_values_are_the_defaults():
-    assert (P.k_pos_min, P.k_pos_max, P.sigma_pos_min, P.sigma_pos_max) == (40.0, 600.0, 0.0025, 0.05)
+    assert (P.k_pos_min, P.k_pos_max) == (40.0, 600.0)
+    assert (P.sigma_pos_min, P.sigma_pos_max) == (0.0025, 0.05)
     assert (P.k_rot_min, P.k_rot_max) == (3.0, 15.0)
-    assert P.sigma_rot_min == pytest.approx(math.pi / 90) and P.sigma_rot_max == pytest.approx(math.pi / 6)
+    assert P.sigma_rot_min == pytest.approx(math.pi / 90)
+    assert P.sigma_rot_max == pytest.approx(math.pi / 6)
     assert (P.k_pos_const, P.k_rot_const) == (400.0, 12.0)
 
 
