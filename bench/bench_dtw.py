@@ -55,13 +55,19 @@ def make_demos(n_demos=5, n_samples=3000, rate=100.0, seed=0):
     return demos
 
 
-def timed(fn, repeat):
-    """(median wall time [s], last result) of ``repeat`` calls."""
-    times, out = [], None
+CPU = {}   # measurement name -> median process CPU time [s] (all threads)
+
+
+def timed(fn, repeat, name=None):
+    """(median wall time [s], last result) of ``repeat`` calls; CPU time kept in CPU."""
+    times, cpu, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if name:
+        CPU[name] = statistics.median(cpu)
     return statistics.median(times), out
 
 
@@ -84,9 +90,10 @@ def main(argv=None):
     align_all(demos[:2])   # warm-up: first touch of the (N, M) buffers
 
     rows = []
-    t_all, _ = timed(lambda: align_all(demos), args.repeat)
-    t_cost, cost = timed(lambda: cost_matrix(a, b), args.repeat)
-    t_dtw, (total, path) = timed(lambda: dtw(cost), args.repeat)
+    t_all, _ = timed(lambda: align_all(demos), args.repeat, 'lfd_ros align_all, 5 x 3000')
+    t_cost, cost = timed(lambda: cost_matrix(a, b), args.repeat, 'lfd_ros cost_matrix 3000 x 3000')
+    t_dtw, (total, path) = timed(lambda: dtw(cost), args.repeat,
+                                 'lfd_ros dtw (DP + path) 3000 x 3000')
     rows += [('lfd_ros align_all, 5 x 3000', t_all),
              ('lfd_ros cost_matrix 3000 x 3000', t_cost),
              ('lfd_ros dtw (DP + path) 3000 x 3000', t_dtw),
@@ -99,9 +106,10 @@ def main(argv=None):
         print('dtw-python not installed: pip install dtw-python')
     else:
         t_py, res = timed(lambda: dtw_python.dtw(cost, step_pattern='symmetric1'),
-                          args.repeat)
+                          args.repeat, 'dtw-python dtw (DP + path), same cost')
         t_py_d, _ = timed(lambda: dtw_python.dtw(cost, step_pattern='symmetric1',
-                                                 distance_only=True), args.repeat)
+                                                 distance_only=True), args.repeat,
+                          'dtw-python distance_only, same cost')
         rows += [('dtw-python dtw (DP + path), same cost', t_py),
                  ('dtw-python distance_only, same cost', t_py_d)]
         baselines['dtw-python (DP + path)'] = t_py
@@ -120,21 +128,25 @@ def main(argv=None):
             _, paths = dtw_ndim.warping_paths_fast(fa, fb)
             return dtai_dtw.best_path(paths)
 
-        t_dp, _ = timed(dtai_path, args.repeat)
-        t_dd, _ = timed(lambda: dtw_ndim.distance_fast(fa, fb), args.repeat)
+        t_dp, _ = timed(dtai_path, args.repeat,
+                        'dtaidistance C warping_paths + best_path (13-d sq. Euclid)')
+        t_dd, _ = timed(lambda: dtw_ndim.distance_fast(fa, fb), args.repeat,
+                        'dtaidistance C distance_fast (13-d sq. Euclid)')
         rows += [('dtaidistance C warping_paths + best_path (13-d sq. Euclid)', t_dp),
                  ('dtaidistance C distance_fast (13-d sq. Euclid)', t_dd)]
         baselines['dtaidistance C (paths + best_path)'] = t_dp
 
     width = max(len(r[0]) for r in rows)
-    print(f'\n{"measurement":<{width}}  median [s]  (of {args.repeat})')
+    print(f'\n{"measurement":<{width}}  wall [s]  CPU [s]  (medians of {args.repeat})')
     for name, t in rows:
-        print(f'{name:<{width}}  {t:10.3f}')
+        cpu = f'{CPU[name]:8.3f}' if name in CPU else ' ' * 8
+        print(f'{name:<{width}}  {t:8.3f}  {cpu}')
     if baselines:
         print('\nratios (lfd_ros / baseline, < 1: lfd_ros faster)')
         for name, t in baselines.items():
             print(f'  dtw only           vs {name}: {t_dtw / t:6.2f}')
             print(f'  cost matrix + dtw  vs {name}: {(t_cost + t_dtw) / t:6.2f}')
+    print('(wall time includes other load on the machine; CPU time sums all threads)')
     print(f'\nalign_all of 5 x 3000 samples: {t_all:.3f} s '
           f'({t_all / (len(demos) - 1):.3f} s per alignment)')
 

@@ -33,6 +33,11 @@ __all__ = ['DTWWeights', 'cost_matrix', 'dtw', 'align_to', 'align_all']
 # for d close to 0; entries with d < _REFINE_REL * scale are recomputed from differences,
 # so every entry is accurate to ~1e-10 * scale in its unit.
 _REFINE_REL = 1e-5
+# The cost matrix is filled in blocks of rows of about this many entries (512 KiB), so
+# that the several elementwise passes per channel run in cache rather than in main memory,
+# and each small BLAS product stays single-threaded (measured: 2x less CPU than one
+# whole-matrix pass per channel, and no thread spinning when the machine is busy).
+_BLOCK_ENTRIES = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -74,92 +79,88 @@ def _check_demo(d, what):
             raise ValueError(f'{d.source or what}: non-finite values in {name}')
 
 
-def _gram_sq_dist(a, b, out, factor=1.0):
-    """``out[n, m] = factor * ||a[n] - b[m]||^2`` for ``a`` (N, k), ``b`` (M, k).
+class _Gram:
+    """``factor * ||a[n] - b[m]||^2`` for blocks of rows, by one BLAS product each.
 
-    One BLAS product of augmented vectors ``[-2 a, |a|^2, 1] . [b, 1, |b|^2]`` (scaled by
-    ``factor``): no (N, M, k) temporary and a single pass over the (N, M) output. The
-    data are centred on a common mean first, which keeps the rounding error relative to
-    their spread. Returns that spread (the largest centred norms, added), unscaled.
+    Augmented vectors ``[-2 a, |a|^2, 1] . [b, 1, |b|^2]`` (no (N, M, k) temporary) on data
+    centred on a common mean, which keeps the rounding error relative to their spread
+    ``scale`` (the largest centred norms, added).
     """
-    centre = 0.5 * (a.mean(axis=0) + b.mean(axis=0))
-    a = a - centre
-    b = b - centre
-    na = np.einsum('ij,ij->i', a, a)
-    nb = np.einsum('ij,ij->i', b, b)
-    lhs = factor * np.hstack([-2.0 * a, na[:, None], np.ones((a.shape[0], 1))])
-    rhs = np.hstack([b, np.ones((b.shape[0], 1)), nb[:, None]])
-    np.matmul(lhs, rhs.T, out=out)
-    np.maximum(out, 0.0, out=out)
-    return float(np.sqrt(na.max() + nb.max()))
+
+    def __init__(self, a, b, factor):
+        centre = 0.5 * (a.mean(axis=0) + b.mean(axis=0))
+        self.a = a - centre
+        self.b = b - centre
+        na = np.einsum('ij,ij->i', self.a, self.a)
+        nb = np.einsum('ij,ij->i', self.b, self.b)
+        self.lhs = factor * np.hstack([-2.0 * self.a, na[:, None], np.ones((len(a), 1))])
+        self.rhs_t = np.hstack([self.b, np.ones((len(b), 1)), nb[:, None]]).T.copy()
+        self.scale = float(np.sqrt(na.max() + nb.max()))
+
+    def fill(self, i0, i1, out):
+        np.matmul(self.lhs[i0:i1], self.rhs_t, out=out)
+        np.maximum(out, 0.0, out=out)
 
 
-def _pairwise_norm(a, b, out, weight=1.0):
-    """``out[n, m] = weight * ||a[n] - b[m]||`` (2) for ``a`` (N, k), ``b`` (M, k)."""
-    scale = _gram_sq_dist(a, b, out, factor=weight * weight)
-    np.sqrt(out, out=out)
-    if scale > 0.0:
-        _refine(out, out < _REFINE_REL * weight * scale, a, b,
-                lambda x, y: weight * np.linalg.norm(x - y, axis=-1))
-    return out
+class _EuclideanChannel:
+    """``weight * ||a[n] - b[m]||`` (2) for ``a`` (N, k), ``b`` (M, k)."""
+
+    def __init__(self, a, b, weight):
+        self.gram = _Gram(a, b, weight * weight)
+        self.weight = weight
+        self.threshold = _REFINE_REL * weight * self.gram.scale
+
+    def fill(self, i0, i1, out):
+        self.gram.fill(i0, i1, out)
+        np.sqrt(out, out=out)
+        if self.threshold > 0.0:
+            rows, cols = np.nonzero(out < self.threshold)
+            if rows.size:
+                diff = self.gram.a[rows + i0] - self.gram.b[cols]
+                out[rows, cols] = self.weight * np.sqrt(np.einsum('ij,ij->i', diff, diff))
 
 
-def _pairwise_arc(qa, qb, out, weight=1.0):
-    """``out[n, m] = weight * quaternion.distance(qa[n], qb[m])`` (3) [rad].
+class _ArcChannel:
+    """``weight * quaternion.distance(qa[n], qb[m])`` (3) [rad] for unit quaternions.
 
-    Unit quaternions with angle phi between them in R^4 have chord
-    ``|qa - qb| = 2 sin(phi/2)``; the geodesic with the sign flip is
-    ``min(phi, pi - phi)`` in [0, pi/2]. Both sets are first flipped into the hemisphere
-    of ``qa[0]`` so that the chords of nearby orientations are small and come out accurate
-    from the centred Gram form (``arccos`` of the dot product would lose ~1e-8 rad near
-    0). Pairs that are nearly antipodal after the flip (possible only if both lie near the
-    hemisphere's border) are recomputed with :func:`quaternion.distance`.
+    Quaternions at angle phi in R^4 have chord ``|qa - qb| = 2 sin(phi/2)``; the geodesic
+    with the sign flip is ``min(phi, pi - phi)`` in [0, pi/2]. Both sets are first flipped
+    into the hemisphere of ``qa[0]`` so that the chords of nearby orientations are small
+    and come out accurate from the centred Gram form (``arccos`` of the dot product would
+    lose ~1e-8 rad near 0). Pairs nearly antipodal after the flip (possible only if both
+    lie near the hemisphere's border) and tiny arcs are recomputed with
+    :func:`quaternion.distance`.
     """
-    ref = qa[0]
-    dot_a, dot_b = qa @ ref, qb @ ref
-    qa = np.where(dot_a[:, None] < 0.0, -qa, qa)
-    qb = np.where(dot_b[:, None] < 0.0, -qb, qb)
-    scale = _gram_sq_dist(qa, qb, out, factor=0.25)   # out = sin^2(phi / 2) in [0, 1]
-    np.minimum(out, 1.0, out=out)
-    tol = _REFINE_REL * max(scale, 1.0)
-    # |qa + qb| < tol needs qa.ref and qb.ref (both >= 0 after the flip) below tol
-    antipodal = None
-    if min(np.abs(dot_a).min(), np.abs(dot_b).min()) < tol:
-        antipodal = out > 1.0 - 0.25 * tol * tol
-    np.sqrt(out, out=out)                     # sin(phi / 2)
-    small = out < 0.5 * _REFINE_REL * scale
-    np.arcsin(out, out=out)                   # phi / 2 in [0, pi/2]
-    # weight * min(phi, pi - phi) = weight * (pi/2 - 2 |phi/2 - pi/4|), in place
-    out -= 0.25 * np.pi
-    np.abs(out, out=out)
-    out *= -2.0 * weight
-    out += 0.5 * np.pi * weight
-    if antipodal is not None:
-        small |= antipodal
-    _refine(out, small, qa, qb, lambda x, y: weight * quat.distance(x, y))
-    return out
 
+    def __init__(self, qa, qb, weight):
+        ref = qa[0]
+        dot_a, dot_b = qa @ ref, qb @ ref
+        self.qa = np.where(dot_a[:, None] < 0.0, -qa, qa)
+        self.qb = np.where(dot_b[:, None] < 0.0, -qb, qb)
+        self.gram = _Gram(self.qa, self.qb, 0.25)      # sin^2(phi / 2)
+        self.weight = weight
+        tol = _REFINE_REL * max(self.gram.scale, 1.0)
+        # |qa + qb| < tol needs qa.ref and qb.ref (both >= 0 after the flip) below tol
+        self.antipodal = (1.0 - 0.25 * tol * tol
+                          if min(np.abs(dot_a).min(), np.abs(dot_b).min()) < tol else None)
+        self.small = 0.5 * _REFINE_REL * self.gram.scale
 
-def _refine(out, small, a, b, exact):
-    """Recompute ``out[small]`` as ``exact(a[n], b[m])`` (a broadcasting distance).
-
-    Few small entries (the usual case: near the warping path) are gathered; when many are
-    small, whole row blocks are recomputed by broadcasting instead, which bounds time and
-    memory.
-    """
-    count = np.count_nonzero(small)
-    if count == 0:
-        return
-    if count <= 64 * (out.shape[0] + out.shape[1]):
-        rows, cols = np.nonzero(small)
-        out[rows, cols] = exact(a[rows], b[cols])
-        return
-    block = max(1, (1 << 18) // out.shape[1])
-    for i0 in range(0, out.shape[0], block):
-        i1 = min(i0 + block, out.shape[0])
-        rows = np.flatnonzero(small[i0:i1].any(axis=1)) + i0
+    def fill(self, i0, i1, out):
+        self.gram.fill(i0, i1, out)
+        np.minimum(out, 1.0, out=out)
+        redo = out > self.antipodal if self.antipodal is not None else None
+        np.sqrt(out, out=out)                     # sin(phi / 2)
+        small = out < self.small
+        redo = small if redo is None else (redo | small)
+        np.arcsin(out, out=out)                   # phi / 2 in [0, pi/2]
+        # weight * min(phi, pi - phi) = weight * (pi/2 - 2 |phi/2 - pi/4|), in place
+        out -= 0.25 * np.pi
+        np.abs(out, out=out)
+        out *= -2.0 * self.weight
+        out += 0.5 * np.pi * self.weight
+        rows, cols = np.nonzero(redo)
         if rows.size:
-            out[rows] = np.where(small[rows], exact(a[rows, None], b[None, :]), out[rows])
+            out[rows, cols] = self.weight * quat.distance(self.qa[rows + i0], self.qb[cols])
 
 
 def cost_matrix(a, b, weights=DTWWeights()):
@@ -187,26 +188,29 @@ def cost_matrix(a, b, weights=DTWWeights()):
     _check_demo(a, 'demonstration a')
     _check_demo(b, 'demonstration b')
     n, m = len(a), len(b)
-    cost = np.zeros((n, m))
-    buf = None
-    channels = (
-        (weights.position, a.position, b.position, _pairwise_norm),
-        (weights.orientation, quat.normalize(a.quaternion), quat.normalize(b.quaternion),
-         _pairwise_arc),
-        (weights.force, a.wrench[:, :3], b.wrench[:, :3], _pairwise_norm),
-        (weights.torque, a.wrench[:, 3:], b.wrench[:, 3:], _pairwise_norm),
-    )
-    first = True
-    for w, xa, xb, dist in channels:
-        if w == 0.0:
-            continue
-        if first:  # write the first channel in place: one (N, M) buffer fewer to touch
-            dist(xa, xb, cost, weight=w)
-            first = False
-            continue
-        if buf is None:
-            buf = np.empty((n, m))
-        cost += dist(xa, xb, buf, weight=w)
+    channels = []
+    if weights.position > 0.0:
+        channels.append(_EuclideanChannel(a.position, b.position, weights.position))
+    if weights.orientation > 0.0:
+        channels.append(_ArcChannel(quat.normalize(a.quaternion), quat.normalize(b.quaternion),
+                                    weights.orientation))
+    if weights.force > 0.0:
+        channels.append(_EuclideanChannel(a.wrench[:, :3], b.wrench[:, :3], weights.force))
+    if weights.torque > 0.0:
+        channels.append(_EuclideanChannel(a.wrench[:, 3:], b.wrench[:, 3:], weights.torque))
+    if not channels:
+        return np.zeros((n, m))
+    cost = np.empty((n, m))
+    rows = max(1, _BLOCK_ENTRIES // m)
+    buf = np.empty((rows, m))
+    for i0 in range(0, n, rows):
+        i1 = min(i0 + rows, n)
+        block = cost[i0:i1]
+        channels[0].fill(i0, i1, block)
+        for ch in channels[1:]:
+            tmp = buf[:i1 - i0]
+            ch.fill(i0, i1, tmp)
+            block += tmp
     return cost
 
 
