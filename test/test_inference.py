@@ -224,7 +224,6 @@ def test_rejects_mismatched_demonstrations():
 # any time alignment, DTW's purpose, absorbs it; so a known sigma is only observable
 # across the motion.)
 TRANSVERSE = [1, 2, 3, 4, 7, 8, 9, 10]     # indices into SIGMA_DIMS
-ALONG = [0, 5, 6, 11]
 Q0 = quat.quat_from_rotvec([0.2, -0.3, 0.1])
 
 
