@@ -66,7 +66,24 @@ class RosHarness:
             time.sleep(0.005)
         return fut.result()
 
-    def collect(self, msg_type, topic, qos_profile, stamp_fn=None):
+    def wait_for_service(self, service, srv_type=Trigger, timeout=15.0):
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(srv_type, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f'service {service} did not appear within {timeout} s')
+
+    def set_params(self, node_name, **values):
+        """Set parameters of a running node; returns the SetParametersResult list."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        req = SetParameters.Request()
+        req.parameters = [(Parameter(k, Parameter.Type.DOUBLE_ARRAY, []) if isinstance(v, list)
+                           and not v else Parameter(k, value=v)).to_parameter_msg()
+                          for k, v in values.items()]
+        return self.call(f'/{node_name}/set_parameters', SetParameters, req).results
+
+    def collect(self, msg_type, topic, qos_profile):
         """Subscribe; returns a list that receives (receive_monotonic, msg) tuples."""
         box = []
 
@@ -102,11 +119,13 @@ class FakeSim:
     paced to wall time. The pose at stamp t is :func:`linear_pose` of ``t - t0``; the
     wrench is stamped ``t + wrench_offset`` and carries its own stamp (minus t0) in
     force.x, so the pairing can be checked.
-    ``nan_every`` > 0 makes every n-th pose NaN (its stamp recorded in ``nan_stamps``).
+    ``nan_every`` > 0 makes every n-th pose NaN (its stamp recorded in ``nan_stamps``);
+    ``pose_fn(t) -> (position, quat wxyz)`` replaces :func:`linear_pose`; with
+    ``publish_state`` false only /clock is published.
     """
 
     def __init__(self, harness, rate=1000.0, t0=100.0, publish_clock=True, wrench_offset=4e-4,
-                 nan_every=0):
+                 nan_every=0, pose_fn=None, publish_state=True):
         node = harness.node
         self.rate = rate
         self.t0 = t0
@@ -117,6 +136,8 @@ class FakeSim:
         self.nan_every = nan_every
         self.nan_stamps = []
         self.publish_clock = publish_clock
+        self.publish_state = publish_state
+        self.pose_fn = pose_fn or linear_pose
         self.paused = threading.Event()   # time stands still, nothing published
         self.silent = threading.Event()   # time goes on, nothing published (dead driver)
         self._stop = threading.Event()
@@ -159,7 +180,9 @@ class FakeSim:
             if self.publish_clock:
                 clock.clock = ns_to_time(t_ns)
                 self.pub_clock.publish(clock)
-            pos, quat = linear_pose((t_ns - self.t0_ns) / NS)
+            if not self.publish_state:
+                continue
+            pos, quat = self.pose_fn((t_ns - self.t0_ns) / NS)
             if self.nan_every and self.k % self.nan_every == 0:
                 pos = pos * np.nan
                 self.nan_stamps.append(t_ns)

@@ -5,14 +5,10 @@ on the same bags and parameters, and the published mean path with the model's me
 """
 import itertools
 import os
-import threading
-import time
 
 import numpy as np
 import pytest
 from nav_msgs.msg import Path
-from rcl_interfaces.srv import SetParameters
-from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from lfd_ros import qos
@@ -41,10 +37,8 @@ def ros():
 
 
 def _set_params(h, **values):
-    req = SetParameters.Request()
-    req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
-    resp = h.call('/learner/set_parameters', SetParameters, req)
-    assert all(r.successful for r in resp.results), resp.results
+    results = h.set_params('learner', **values)
+    assert all(r.successful for r in results), results
 
 
 def _call_async(h, service):

@@ -1,0 +1,312 @@
+"""lfd_playback as a real process, against lfd-rollout's CSV for the same model and goal.
+
+The test publishes /clock (and a constant /franka/ee_pose where the playback starts from
+the current pose), so the playback runs in simulated time and setpoint k (stamp
+t_start + k / rate) is compared with the CSV row t = k / rate.
+"""
+import itertools
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from std_msgs.msg import Float64MultiArray, String
+
+from lfd_ros import qos
+from lfd_ros import quaternion as Q
+from lfd_ros.cli.learn import learn_from_paths
+from lfd_ros.learning import learn
+from lfd_ros.launch import ProcessGroup, pick_domain_id, wait_until
+from lfd_ros.model import LfDModel
+from lfd_ros.params import default_params
+from lfd_ros.ros_conversions import fill_pose_msg
+from lfd_ros.synthetic import watering_demonstrations
+
+from rclpy_harness import NS, FakeSim, RosHarness, wait_log
+
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                        'lfd_ros', 'data', 'example_demos')
+RATE = 100.0
+_domains = itertools.count(1)
+
+
+@pytest.fixture(scope='module')
+def model_path(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('model') / 'watering.npz')
+    params = {k: v for k, v in default_params('learner').items()
+              if k not in ('demo_dir', 'task', 'model_path', 'frame_id')}
+    learn_from_paths([os.path.join(EXAMPLES, 'watering')], out, params=params, task='watering')
+    return out
+
+
+@pytest.fixture(scope='module')
+def pressing_model_path(tmp_path_factory):
+    """A contact-task model (task drawing, S = diag(1, 0, ...)) with a pressing force
+    that varies along the motion, so the wrench setpoints are not zero."""
+    demos = watering_demonstrations(n_demos=3, duration=4.0, seed=3)
+    rng = np.random.default_rng(3)
+    for d in demos:
+        u = d.t / d.t[-1]
+        d.wrench[:, 0] = 5.0 + 2.0 * np.sin(2 * np.pi * u) + rng.normal(0, 0.05, len(u))
+        d.wrench[:, 4] = 0.1 * u
+        d.meta['has_wrench'] = True
+    out = str(tmp_path_factory.mktemp('pressing') / 'drawing.npz')
+    learn(demos, task='drawing').save(out)
+    return out
+
+
+@pytest.fixture
+def ros():
+    group = ProcessGroup(domain_id=pick_domain_id(os.getpid() * 19 + next(_domains)))
+    group.__enter__()
+    h = RosHarness(group.domain_id)
+    sims = []
+    try:
+        yield group, h, sims
+    finally:
+        for sim in sims:
+            sim.stop()
+        group.__exit__(None, None, None)
+        h.close()
+
+
+def _ros_pose(p, q_wxyz):
+    return [*map(float, p), *map(float, Q.xyzw_from_wxyz(q_wxyz))]
+
+
+def _rollout_csv(model, out, dt, mode='K_var', start=None, goal=None, duration=None,
+                 t_end=None):
+    """Run the lfd-rollout CLI; returns the CSV table (rows t, x..qw, f.., k..)."""
+    cmd = [sys.executable, '-m', 'lfd_ros.cli.rollout', model, '-o', out, '--dt', repr(dt),
+           '--mode', mode]
+    for name, pose in (('--start', start), ('--goal', goal)):
+        if pose is not None:
+            cmd += [name, ','.join(repr(v) for v in pose)]
+    if duration is not None:
+        cmd += ['--duration', repr(duration)]
+    if t_end is not None:
+        cmd += ['--t-end', repr(t_end)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    return np.loadtxt(out, delimiter=',', skiprows=1)
+
+
+class _Setpoints:
+    """Subscriptions to the playback outputs."""
+
+    def __init__(self, h):
+        self.pose = h.collect(PoseStamped, '/lfd/desired_pose', qos.SETPOINT)
+        self.wrench = h.collect(WrenchStamped, '/lfd/desired_wrench', qos.SETPOINT)
+        self.k = h.collect(Float64MultiArray, '/lfd/stiffness', qos.SETPOINT)
+        self.state = h.collect(String, '/lfd/playback/state', qos.LATCHED)
+        self.selection = h.collect(Float64MultiArray, '/lfd/selection', qos.LATCHED)
+
+    def clear(self):
+        for box in (self.pose, self.wrench, self.k):
+            box.clear()
+
+    def states(self):
+        return [m.data for _, m in self.state]
+
+    def table(self):
+        """(k, table in CSV column order) of the received setpoints, k = step index."""
+        n = min(len(self.pose), len(self.wrench), len(self.k))
+        assert n == len(self.pose) == len(self.wrench) == len(self.k)
+        stamps = np.array([m.header.stamp.sec * NS + m.header.stamp.nanosec
+                           for _, m in self.pose])
+        assert np.array_equal(stamps, [m.header.stamp.sec * NS + m.header.stamp.nanosec
+                                       for _, m in self.wrench])
+        assert {m.header.frame_id for _, m in self.pose} == {'base'}
+        k = (stamps - stamps[0]) * RATE / NS
+        np.testing.assert_allclose(k, np.round(k), atol=1e-6)  # stamps on the 1/rate grid
+        rows = []
+        for (_, mp), (_, mw), (_, mk) in zip(self.pose, self.wrench, self.k):
+            p, o, f, t = mp.pose.position, mp.pose.orientation, mw.wrench.force, \
+                mw.wrench.torque
+            rows.append([p.x, p.y, p.z, o.x, o.y, o.z, o.w, f.x, f.y, f.z, t.x, t.y, t.z,
+                         *mk.data])
+        return np.round(k).astype(int), np.array(rows)
+
+
+def _start_playback(group, h, model_path, **params):
+    p = {'model_path': model_path, 'use_sim_time': True, 'rate': RATE}
+    p.update(params)
+    node = group.start('lfd_playback', params=p)
+    h.wait_for_service('/playback/start')
+    return node
+
+
+def _generalised_poses(model):
+    """The thesis' generalisation test: start +0.05 m x, +pi/66 about y; goal +0.15 m z,
+    -pi/16 about y (SPEC.md)."""
+    dmp = model.dmp
+    start = (dmp.start_position_ + [0.05, 0.0, 0.0],
+             Q.multiply(Q.quat_from_rotvec([0.0, np.pi / 66, 0.0]), dmp.start_quaternion_))
+    goal = (dmp.goal_position_ + [0.0, 0.0, 0.15],
+            Q.multiply(Q.quat_from_rotvec([0.0, -np.pi / 16, 0.0]), dmp.goal_quaternion_))
+    return start, goal
+
+
+def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
+    group, h, sims = ros
+    model_path = pressing_model_path
+    model = LfDModel.load(model_path)
+    start, goal = _generalised_poses(model)
+    sims.append(FakeSim(h, pose_fn=lambda t: start).start())
+    sp = _Setpoints(h)
+    duration, hold = 3.0, 1.0
+    node = _start_playback(group, h, model_path, goal=_ros_pose(*goal), duration=duration,
+                           hold_after=hold, stiffness_mode='K_var', start_from_current=True)
+    assert wait_until(lambda: sp.states() == ['idle'], 10.0), sp.states()
+    resp = h.call('/playback/start')
+    assert resp.success, resp.message + node.log_text()
+    assert 'start current pose, goal parameter' in resp.message
+    assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
+    assert sp.states() == ['idle', 'running', 'done']
+    ks, got = sp.table()
+    csv = _rollout_csv(model_path, str(tmp_path / 'r.csv'), 1.0 / RATE, 'K_var',
+                       start=_ros_pose(*start), goal=_ros_pose(*goal), duration=duration,
+                       t_end=duration + hold)
+    assert ks[0] == 0 and ks[-1] == round((duration + hold) * RATE) == len(csv) - 1
+    # a late tick (loaded machine) skips setpoints to stay on the clock, never adds one
+    assert len(ks) >= 0.8 * len(csv) and np.all(np.diff(ks) > 0)
+    np.testing.assert_allclose(csv[ks, 0], ks / RATE, atol=1e-9)
+    err = np.abs(got - csv[ks, 1:20])
+    print(f'\nplayback vs lfd-rollout CSV: {len(ks)} of {len(csv)} setpoints, max |diff| '
+          f'pose {err[:, :7].max():.2e}, wrench {err[:, 7:13].max():.2e}, stiffness '
+          f'{err[:, 13:].max():.2e}')
+    assert err[:, :7].max() < 1e-6 and err[:, 7:13].max() < 1e-6 and err[:, 13:].max() < 1e-6
+    # setpoint 0 is the current pose the test published; stiffness really varies
+    np.testing.assert_allclose(got[0, :3], start[0], atol=1e-12)
+    assert np.ptp(got[:, 13]) > 50.0 and np.ptp(got[:, 7]) > 2.0 and got[:, 7].min() > 1.0
+    assert [list(m.data) for _, m in sp.selection][-1] == [1.0] + [0.0] * 5  # drawing S
+
+    # a constant stiffness mode, learned goal, shorter duration: still the CSV
+    sp.clear()
+    assert all(r.successful for r in h.set_params('playback', stiffness_mode='K_min',
+                                                  goal=[], duration=1.0, hold_after=0.0))
+    resp = h.call('/playback/start')
+    assert resp.success, resp.message
+    assert wait_until(lambda: sp.states()[-1:] == ['done'] and len(sp.state) == 5, 30.0)
+    ks, got = sp.table()
+    csv = _rollout_csv(model_path, str(tmp_path / 'r2.csv'), 1.0 / RATE, 'K_min',
+                       start=_ros_pose(*start), duration=1.0)
+    assert np.abs(got - csv[ks, 1:20]).max() < 1e-6
+    np.testing.assert_allclose(got[:, 13:], np.tile([40.0] * 3 + [3.0] * 3, (len(ks), 1)))
+    assert node.alive()
+
+
+def test_goal_change_is_continuous_and_bad_goals_rejected(model_path, tmp_path, ros):
+    group, h, sims = ros
+    model = LfDModel.load(model_path)
+    sim = FakeSim(h, publish_state=False).start()
+    sims.append(sim)
+    sp = _Setpoints(h)
+    goal_pub = h.node.create_publisher(PoseStamped, '/lfd/goal_pose', qos.INPUT)
+    duration, hold = 3.0, 0.5
+    node = _start_playback(group, h, model_path, duration=duration, hold_after=hold,
+                           start_from_current=False, goal=[])
+    wait_until(lambda: goal_pub.get_subscription_count() > 0, 10.0)
+    resp = h.call('/playback/start')
+    assert resp.success, resp.message
+    t_start = sim.now
+
+    def goal_msg(p, q_wxyz, frame='base'):
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        fill_pose_msg(msg, p, q_wxyz)
+        return msg
+
+    g0, qg0 = model.dmp.goal_position_, model.dmp.goal_quaternion_
+    new_goal = (g0 + [0.0, 0.05, 0.10], Q.multiply(Q.quat_from_rotvec([np.pi / 20, 0, 0]), qg0))
+    assert wait_until(lambda: sim.now - t_start > 0.4, 10.0)
+    goal_pub.publish(goal_msg(g0, [0.0, 0.0, 0.0, 0.0]))            # zero quaternion
+    goal_pub.publish(goal_msg([np.nan, 0.0, 0.0], qg0))              # NaN position
+    goal_pub.publish(goal_msg(g0 + 0.1, qg0, frame='tool'))          # another frame
+    assert wait_until(lambda: sim.now - t_start > 1.0, 10.0)
+    goal_pub.publish(goal_msg(*new_goal))
+    assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
+    log = wait_log(node, 'goal changed at t = ', 5.0)
+    assert log.count('/lfd/goal_pose rejected') == 3, log
+    for reason in ('zero quaternion', 'non-finite', "frame 'tool'"):
+        assert reason in log
+    assert node.alive()
+
+    ks, got = sp.table()
+    csv = _rollout_csv(model_path, str(tmp_path / 'ref.csv'), 1.0 / RATE, duration=duration,
+                       t_end=duration + hold)
+    dev = np.abs(got[:, :7] - csv[ks, 1:8]).max(axis=1)
+    k_dev = ks[np.argmax(dev > 1e-7)]  # well above the stepper-vs-RK45 difference (~1e-8)
+    # the rejected goals (at ~0.4 s) changed nothing: the CSV up to the real change (~1 s)
+    assert 0.9 * RATE <= k_dev <= 1.5 * RATE, k_dev
+
+    # after the change: exactly the stepper with set_goal at that step (an offline replay)
+    def replay(k_change):
+        # the node's default substep (the goal filter is discretised per substep)
+        st = model.dmp.stepper(tau=duration, goal_time_constant=0.1, max_substep=min(
+            0.002, duration / (4 * (model.dmp.config.n_kernels - 1))))
+        outs = [st.output()]
+        for k in range(1, ks[-1] + 1):
+            if k == k_change:
+                st.set_goal(*new_goal)
+            outs.append(st.step(1.0 / RATE))
+        return np.array([[*o[0], *o[1][1:], o[1][0]] for o in outs])
+
+    errs = {kc: np.abs(replay(kc)[ks] - got[:, :7]).max() for kc in range(k_dev - 4, k_dev + 2)}
+    k_change = min(errs, key=errs.get)
+    assert errs[k_change] < 1e-9, errs
+    assert dev[ks < k_change].max() < 1e-6
+
+    # continuous: no step at the change larger than the normal per-step motion (the replay
+    # equals the published setpoints, so it stands in for any skipped by a late tick)
+    def steps(table):
+        dp = np.linalg.norm(np.diff(table[:, :3], axis=0), axis=1)
+        q = np.column_stack([table[:, 6], table[:, 3:6]])
+        dq = Q.rotation_angle(q[1:], q[:-1])
+        return dp, dq
+    dp, dq = steps(replay(k_change))
+    dp_ref, dq_ref = steps(csv[:, 1:8])
+    window = slice(k_change - 2, k_change + 20)
+    print(f'\ngoal change at step {k_change}: max step there {dp[window].max():.2e} m, '
+          f'{dq[window].max():.2e} rad; unperturbed max {dp_ref.max():.2e} m, '
+          f'{dq_ref.max():.2e} rad; max change of the step {np.abs(np.diff(dp))[window].max():.2e}'
+          f' m (unperturbed {np.abs(np.diff(dp_ref)).max():.2e})')
+    assert dp[window].max() <= 1.5 * dp_ref.max() and dq[window].max() <= 1.5 * dq_ref.max()
+    assert np.abs(np.diff(dp))[window].max() <= 2.0 * np.abs(np.diff(dp_ref)).max()
+    # and the motion ends at the new goal, not the learned one
+    q_end = np.array([got[-1, 6], *got[-1, 3:6]])
+    assert np.linalg.norm(got[-1, :3] - new_goal[0]) < np.linalg.norm(got[-1, :3] - g0)
+    assert Q.rotation_angle(q_end, new_goal[1]) < Q.rotation_angle(q_end, qg0)
+
+
+def test_bad_input_keeps_node_up(model_path, tmp_path, ros):
+    group, h, sims = ros
+    sp = _Setpoints(h)
+    missing = str(tmp_path / 'nope.npz')
+    node = _start_playback(group, h, missing, use_sim_time=False)
+    resp = h.call('/playback/start')
+    assert not resp.success and resp.message == f'cannot start: {missing}: no such model file'
+    assert all(r.successful for r in h.set_params('playback', model_path=model_path))
+    resp = h.call('/playback/start')  # start_from_current, but no pose is published
+    assert not resp.success and 'no /franka/ee_pose received' in resp.message, resp.message
+    bad = h.set_params('playback', goal=[1.0, 2.0, 3.0])
+    assert not bad[0].successful and 'expected 7' in bad[0].reason
+    assert all(r.successful for r in h.set_params(
+        'playback', start_from_current=False, goal=[0.5, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0]))
+    resp = h.call('/playback/start')
+    assert not resp.success and 'zero quaternion' in resp.message, resp.message
+    bad = h.set_params('playback', stiffness_mode='K_huge')
+    assert not bad[0].successful
+    stop = h.call('/playback/stop')
+    assert not stop.success and stop.message == 'not running (state idle)'
+    assert all(r.successful for r in h.set_params('playback', goal=[], duration=5.0))
+    resp = h.call('/playback/start')
+    assert resp.success, resp.message
+    again = h.call('/playback/start')
+    assert not again.success and 'already running' in again.message
+    stop = h.call('/playback/stop')
+    assert stop.success and stop.message.startswith('stopped at t = ')
+    assert wait_until(lambda: sp.states() == ['idle', 'running', 'idle'], 5.0), sp.states()
+    assert node.alive()
