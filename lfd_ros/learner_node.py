@@ -37,7 +37,8 @@ from lfd_ros.bag_io import DemoBagError
 from lfd_ros.cli.learn import learn_from_paths
 from lfd_ros.model import LfDModel, ModelError
 from lfd_ros.params import default_params
-from lfd_ros.ros_conversions import ParamSpec, declare_parameters, fill_pose_msg, read_parameters
+from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+                                     fill_pose_msg, read_parameters)
 
 __all__ = ['Learner', 'path_msg_from_demo', 'resolve_paths', 'main', 'NODE_PARAMS',
            'LEARNING_PARAMS']
@@ -219,7 +220,7 @@ def main(args=None):
     node = None
     executor = MultiThreadedExecutor(num_threads=3)
     try:
-        node = Learner()
+        node = create_node_or_exit(Learner, NODE)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

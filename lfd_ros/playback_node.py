@@ -23,9 +23,11 @@ model, start, goal, duration and ``--dt 1/rate`` (``--t-end duration + hold_afte
 the stepper's accuracy: ``max_substep`` defaults to a quarter of the kernel spacing in
 time, ``tau / (4 (N - 1))`` (at most 2 ms), which keeps it within ~1e-8 of the adaptive
 RK45 rollout also for short durations (the kernels, and so the forcing term, get
-narrower in time as tau shrinks; one kernel spacing per substep left ~1e-6 at tau = 1 s). When the node clock has advanced by more than one period
-(a late tick), the stepper catches up by as many fixed steps and the newest setpoint is
-published, so the reproduction stays on the clock. After ``t = tau`` the DMP keeps being
+narrower in time as tau shrinks; one kernel spacing per substep left ~1e-6 at tau = 1 s).
+
+When the node clock has advanced by more than one period (a late tick), the stepper
+catches up by as many fixed steps and only the newest setpoint is published, so the
+reproduction stays on the clock. After ``t = tau`` the DMP keeps being
 integrated for ``hold_after`` s (it converges to the goal; wrench and sigma stay at their
 ``t = tau`` values), then the last setpoint stays the final one and the state is ``done``.
 
@@ -56,9 +58,9 @@ from std_srvs.srv import Trigger
 from lfd_ros import qos
 from lfd_ros.model import STIFFNESS_MODES, LfDModel, ModelError
 from lfd_ros.params import default_params
-from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, fill_pose_msg,
-                                     fill_wrench_msg, pose_from_msg, pose_from_ros_list,
-                                     read_parameters)
+from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+                                     fill_pose_msg, fill_wrench_msg, pose_from_msg,
+                                     pose_from_ros_list, read_parameters)
 
 __all__ = ['Playback', 'main', 'PARAMS', 'STATES']
 
@@ -316,7 +318,7 @@ def main(args=None):
     rclpy.init(args=args)
     node = None
     try:
-        node = Playback()
+        node = create_node_or_exit(Playback, NODE)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -79,8 +79,8 @@ from std_srvs.srv import Trigger
 from lfd_ros import qos
 from lfd_ros.bag_io import POSE_TYPE, WRENCH_TYPE, DemoBagError, DemoBagWriter
 from lfd_ros.params import default_params
-from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, pose_from_msg, stamp_to_ns,
-                                     wrench_from_msg)
+from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+                                     pose_from_msg, stamp_to_ns, wrench_from_msg)
 
 __all__ = ['Recorder', 'PairSampler', 'closest_stamp', 'next_demo_path', 'main', 'PARAMS']
 
@@ -333,7 +333,8 @@ class Recorder(Node):
     def _invalid(self, stream, exc, recording):
         stream.n_invalid += recording
         self.get_logger().warning(f'{stream.topic}: malformed message dropped ({exc}); '
-                                  f'{stream.n_invalid} in this recording', throttle_duration_sec=1.0)
+                                  f'{stream.n_invalid} in this recording',
+                                  throttle_duration_sec=1.0)
 
     def _fresh(self, stream):
         stream.last_rx = time.monotonic()
@@ -507,7 +508,7 @@ def main(args=None):
     old = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
            for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        node = Recorder()
+        node = create_node_or_exit(Recorder, NODE)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         stop = None

@@ -11,7 +11,7 @@ import numpy as np
 __all__ = ['pose_from_msg', 'fill_pose_msg', 'wrench_from_msg', 'fill_wrench_msg',
            'stamp_to_sec', 'sec_to_stamp', 'fill_stamp', 'float_array_from_msg',
            'stamp_to_ns', 'pose_from_ros_list', 'ParamSpec', 'declare_parameters',
-           'read_parameters']
+           'read_parameters', 'create_node_or_exit']
 
 
 def stamp_to_sec(stamp):
@@ -173,7 +173,7 @@ def declare_parameters(node, specs, defaults):
     """
     from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                     SetParametersResult)
-    from rclpy.exceptions import ParameterUninitializedException
+    from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
     from rclpy.parameter import Parameter
     for name, spec in specs.items():
         if name not in defaults:
@@ -199,7 +199,13 @@ def declare_parameters(node, specs, defaults):
             except ParameterUninitializedException:  # no override: the empty default
                 node.set_parameters([Parameter(name, ptype, [])])
         else:
-            node.declare_parameter(name, default, desc)
+            try:
+                node.declare_parameter(name, default, desc)
+            except InvalidParameterTypeException as exc:  # e.g. -p rate:=200 for a double
+                hint = ' (with a decimal point: 1.0, not 1)' if ptype == Parameter.Type.DOUBLE \
+                    else ''
+                raise ValueError(f'parameter {name}: expected a {ptype.name.lower()} like the '
+                                 f'default {default!r}{hint}: {exc}') from None
     choices = {n: s.choices for n, s in specs.items() if s.choices}
 
     def check_choices(params):
@@ -225,3 +231,14 @@ def read_parameters(node, names):
         v = node.get_parameter(name).value
         out[name] = list(v) if hasattr(v, 'tolist') or isinstance(v, tuple) else v
     return out
+
+
+def create_node_or_exit(factory, name):
+    """``factory()``; a ValueError (a bad parameter at start-up) is logged as one line and
+    ends the process with status 2, without a traceback."""
+    try:
+        return factory()
+    except ValueError as exc:
+        from rclpy.logging import get_logger
+        get_logger(name).fatal(f'cannot start: {exc}')
+        raise SystemExit(2) from None

@@ -5,6 +5,9 @@ pose and the F/T wrench (so node tests need not wait for lfd_sim).
 Everything runs on a private rclpy Context, spun in a background thread, and is torn down
 by :meth:`RosHarness.close`.
 """
+import contextlib
+import itertools
+import os
 import threading
 import time
 
@@ -18,9 +21,11 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from lfd_ros import qos
+from lfd_ros.launch import ProcessGroup, pick_domain_id
 from lfd_ros.ros_conversions import fill_pose_msg, fill_wrench_msg
 
 NS = 1_000_000_000
+_domains = itertools.count(1)
 
 
 def ns_to_time(t_ns):
@@ -208,3 +213,20 @@ def wait_log(proc, text, timeout):
         if text in log or time.monotonic() > deadline:
             return log
         time.sleep(0.05)
+
+
+@contextlib.contextmanager
+def ros_session():
+    """(ProcessGroup, RosHarness, sims) on a fresh ROS domain; a test appends the FakeSims it
+    starts to ``sims``. Everything is stopped afterwards, processes by pid."""
+    group = ProcessGroup(domain_id=pick_domain_id(os.getpid() * 31 + next(_domains)))
+    group.__enter__()
+    h = RosHarness(group.domain_id)
+    sims = []
+    try:
+        yield group, h, sims
+    finally:
+        for sim in sims:
+            sim.stop()
+        group.__exit__(None, None, None)
+        h.close()

@@ -3,7 +3,6 @@
 The model the node writes is compared with lfd-learn's code path run in the test process
 on the same bags and parameters, and the published mean path with the model's mean.
 """
-import itertools
 import os
 
 import numpy as np
@@ -13,27 +12,20 @@ from std_srvs.srv import Trigger
 
 from lfd_ros import qos
 from lfd_ros.cli.learn import learn_from_paths
-from lfd_ros.launch import ProcessGroup, pick_domain_id, wait_until
+from lfd_ros.launch import wait_until
 from lfd_ros.model import LfDModel
 from lfd_ros.params import default_params
 
-from rclpy_harness import RosHarness
+from rclpy_harness import ros_session
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                         'lfd_ros', 'data', 'example_demos')
-_domains = itertools.count(1)
 
 
 @pytest.fixture
 def ros():
-    group = ProcessGroup(domain_id=pick_domain_id(os.getpid() * 17 + next(_domains)))
-    group.__enter__()
-    h = RosHarness(group.domain_id)
-    try:
-        yield group, h
-    finally:
-        group.__exit__(None, None, None)
-        h.close()
+    with ros_session() as session:
+        yield session
 
 
 def _set_params(h, **values):
@@ -53,7 +45,7 @@ def _wait(fut, timeout=60.0):
 
 
 def test_learn_service_model_path_busy_and_missing_dir(tmp_path, ros):
-    group, h = ros
+    group, h, _ = ros
     paths = h.collect(Path, '/lfd/mean_path', qos.LATCHED)
     model_path = str(tmp_path / 'models' / '{task}.npz')
     node = group.start('lfd_learner', params={'demo_dir': EXAMPLES, 'task': 'watering',

@@ -4,7 +4,6 @@ The test publishes /clock (and a constant /franka/ee_pose where the playback sta
 the current pose), so the playback runs in simulated time and setpoint k (stamp
 t_start + k / rate) is compared with the CSV row t = k / rate.
 """
-import itertools
 import os
 import subprocess
 import sys
@@ -18,18 +17,23 @@ from lfd_ros import qos
 from lfd_ros import quaternion as Q
 from lfd_ros.cli.learn import learn_from_paths
 from lfd_ros.learning import learn
-from lfd_ros.launch import ProcessGroup, pick_domain_id, wait_until
+from lfd_ros.launch import wait_until
 from lfd_ros.model import LfDModel
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import fill_pose_msg
 from lfd_ros.synthetic import watering_demonstrations
 
-from rclpy_harness import NS, FakeSim, RosHarness, wait_log
+from rclpy_harness import ros_session, NS, FakeSim, wait_log
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                         'lfd_ros', 'data', 'example_demos')
 RATE = 100.0
-_domains = itertools.count(1)
+
+
+@pytest.fixture
+def ros():
+    with ros_session() as session:
+        yield session
 
 
 @pytest.fixture(scope='module')
@@ -55,21 +59,6 @@ def pressing_model_path(tmp_path_factory):
     out = str(tmp_path_factory.mktemp('pressing') / 'drawing.npz')
     learn(demos, task='drawing').save(out)
     return out
-
-
-@pytest.fixture
-def ros():
-    group = ProcessGroup(domain_id=pick_domain_id(os.getpid() * 19 + next(_domains)))
-    group.__enter__()
-    h = RosHarness(group.domain_id)
-    sims = []
-    try:
-        yield group, h, sims
-    finally:
-        for sim in sims:
-            sim.stop()
-        group.__exit__(None, None, None)
-        h.close()
 
 
 def _ros_pose(p, q_wxyz):

@@ -5,7 +5,6 @@ A FakeSim in the test process publishes /clock, /franka/ee_pose and /ft_sensor/w
 so the bag contents are checked sample by sample against what was published (and opened
 with rosbags directly, not only through lfd_ros.bag_io).
 """
-import itertools
 import os
 import signal
 import time
@@ -15,17 +14,17 @@ import pytest
 import yaml
 
 from lfd_ros.bag_io import read_demonstration
-from lfd_ros.launch import ProcessGroup, pick_domain_id
 from lfd_ros.recorder_node import PairSampler, closest_stamp
 
-from rclpy_harness import NS, FakeSim, RosHarness, linear_pose, wait_log
+from rclpy_harness import ros_session, NS, FakeSim, linear_pose, wait_log
 
 RATE = 100.0
-_domains = itertools.count(1)
 
 
-def _domain():
-    return pick_domain_id(os.getpid() * 13 + next(_domains))
+@pytest.fixture
+def ros():
+    with ros_session() as session:
+        yield session
 
 
 def _read_bag(path):
@@ -44,22 +43,6 @@ def _read_bag(path):
 
 def _stamp_ns(msg):
     return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-
-
-@pytest.fixture
-def ros():
-    """(ProcessGroup, RosHarness, sims list) on a fresh domain; all torn down afterwards."""
-    group = ProcessGroup(domain_id=_domain())
-    group.__enter__()
-    h = RosHarness(group.domain_id)
-    sims = []
-    try:
-        yield group, h, sims
-    finally:
-        for sim in sims:
-            sim.stop()
-        group.__exit__(None, None, None)
-        h.close()
 
 
 def _start_recorder(group, tmp_path, **params):
