@@ -65,8 +65,8 @@ def node_command(executable, params=None, params_file=None, remap=None, name=Non
         One of the lfd_ros executables (``lfd_sim``, ``lfd_controller``, ...).
     params : dict, optional
         ``-p name:=value`` overrides (lists become YAML lists).
-    params_file : str, optional
-        A ROS 2 params YAML (``--params-file``).
+    params_file : str or list of str, optional
+        ROS 2 params YAML file(s) (``--params-file``, later files override earlier ones).
     remap : dict, optional
         Topic remappings ``from:=to``.
     """
@@ -79,8 +79,9 @@ def node_command(executable, params=None, params_file=None, remap=None, name=Non
     ros_args = []
     if name:
         ros_args += ['-r', f'__node:={name}']
-    if params_file:
-        ros_args += ['--params-file', str(params_file)]
+    files = [params_file] if isinstance(params_file, (str, os.PathLike)) else params_file
+    for f in files or ():
+        ros_args += ['--params-file', str(f)]
     for k, v in (params or {}).items():
         ros_args += ['-p', f'{k}:={_ros_value(v)}']
     for k, v in (remap or {}).items():
