@@ -1,0 +1,292 @@
+"""lfd-experiment: the thesis' evaluation (section 4), reproduced in simulation, end to end.
+
+    lfd-experiment {watering,drawing,orientation,all} [--out results] [--seed N] [--reuse]
+                   [--demos N] [--quick] [--no-realtime]
+
+For the robot tasks it starts ``lfd_sim``, ``lfd_recorder``, ``lfd_demonstrator``,
+``lfd_learner``, ``lfd_playback`` and ``lfd_controller`` as processes on a private
+ROS_DOMAIN_ID with localhost discovery, runs the protocol over topics and services only,
+and stops every process it started (also on Ctrl-C, SIGTERM or an error):
+
+1. demonstrate: the sim in teach mode (lockstep), the scripted teacher guides the arm N
+   times, the recorder writes one bag per demonstration (``OUT/<task>/bags/<task>``);
+2. learn: ``learner/learn`` writes ``OUT/<task>/model.npz``;
+3. reproduce: the sim out of teach mode, the arm reset to the learned start pose, the
+   controller started for the variant, ``playback/start``; the recorder records what the
+   arm did, this tool logs the setpoints; one full reproduction per variant
+   (watering: K_var, K_min, K_max; drawing: force feedback off and on);
+4. generalise (watering): new start (+0.05 m x, +pi/66 about y) and goal (+0.15 m z,
+   -pi/16 about y), 4.2.3;
+5. realtime check: the K_var reproduction again with the sim on the wall clock at 1 kHz,
+   for the controller's period statistics.
+
+``orientation`` is the Fig. 5 ablation (no robot needed). Output per task:
+``OUT/<task>/metrics.json``, ``report.md`` and PNG figures; bags and the model are kept
+(``--reuse`` skips the recording and learns from the kept bags).
+"""
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+
+from lfd_ros import quaternion as Q
+from lfd_ros.cli.common import CliError, run
+from lfd_ros.launch import ProcessGroup, pick_domain_id
+from lfd_ros.params import config_dir
+
+PROG = 'lfd-experiment'
+TASKS = ('watering', 'drawing', 'orientation')
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog=PROG, description='Reproduce the thesis\' evaluation '
+                                '(Fig. 5-12, Tables 1-2) in simulation, over ROS 2 topics.')
+    p.add_argument('task', choices=TASKS + ('all',))
+    p.add_argument('--out', default='results', help='output directory (default: results/)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the demonstrator and the sim')
+    p.add_argument('--reuse', action='store_true',
+                   help='skip recording: learn from the bags kept in OUT/<task>/bags')
+    p.add_argument('--demos', type=int, default=None, help='number of demonstrations '
+                   '(default: 5, as in the thesis)')
+    p.add_argument('--quick', action='store_true', help='shortened protocol for tests: 2 '
+                   'short demonstrations, no realtime check, short holds')
+    p.add_argument('--no-realtime', action='store_true', help='skip the 1 kHz wall-clock check')
+    return p
+
+
+class Progress:
+    """One line per phase on the terminal, with the phase's wall time."""
+
+    def __init__(self, task):
+        self.task = task
+        self.t0 = time.monotonic()
+        self.timings = {}
+        self._phase = None
+        self._start = None
+
+    def phase(self, name, what=''):
+        self.end()
+        self._phase, self._start = name, time.monotonic()
+        print(f'[{self.task}] {name}: {what}', flush=True)
+
+    def note(self, msg):
+        print(f'[{self.task}]   {msg}', flush=True)
+
+    def end(self):
+        if self._phase is not None:
+            dt = time.monotonic() - self._start
+            self.timings[self._phase] = round(self.timings.get(self._phase, 0.0) + dt, 3)
+            print(f'[{self.task}]   {self._phase} done in {dt:.1f} s', flush=True)
+            self._phase = None
+
+
+def main(argv=None):
+    # SIGTERM -> KeyboardInterrupt so every ``finally`` stops its processes.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    sys.exit(run(PROG, _main, argv))
+
+
+def _main(argv):
+    args = build_parser().parse_args(argv)
+    tasks = TASKS if args.task == 'all' else (args.task,)
+    os.makedirs(args.out, exist_ok=True)
+    summary = {}
+    for task in tasks:
+        if task == 'orientation':
+            from lfd_ros.experiment_report import run_orientation
+            metrics = run_orientation(os.path.join(args.out, task), Progress(task))
+        else:
+            metrics = RobotExperiment(task, args).run()
+        summary[task] = metrics
+    print(f'{PROG}: results in {os.path.abspath(args.out)}: '
+          + ', '.join(f'{t}/report.md' for t in summary))
+    return 0
+
+
+class RobotExperiment:
+    """The protocol of one robot task (watering or drawing)."""
+
+    def __init__(self, task, args):
+        from lfd_ros.params import default_params
+        self.task = task
+        self.args = args
+        self.out = os.path.abspath(os.path.join(args.out, task))
+        self.bag_root = os.path.join(self.out, 'bags')
+        self.model_path = os.path.join(self.out, 'model.npz')
+        self.progress = Progress(task)
+        tasks = default_params('tasks')
+        self.scene = tasks[f'{task}.scene']
+        self.tool = tasks[f'{task}.tool']
+        self.quick = args.quick
+        self.n_demos = args.demos or (2 if self.quick else 5)
+        self.hold_after = 1.0 if self.quick else 3.0
+        self.controller = None
+        self.reproductions = {}
+
+    # ------------------------------------------------------------------ helpers
+    def _controller_files(self, variant):
+        files = [os.path.join(config_dir(), 'controller.yaml')]
+        if variant.endswith('_fb'):
+            files.append(os.path.join(config_dir(), 'controller_drawing.yaml'))
+        return files
+
+    def _start_controller(self, g, variant):
+        stats = os.path.join(self.out, 'logs', f'controller_{variant}.json')
+        if os.path.exists(stats):
+            os.remove(stats)
+        self.controller = g.start('lfd_controller', params_file=self._controller_files(variant),
+                                  params={'task': self.task, 'stats_file': stats},
+                                  log_name=f'controller_{variant}')
+        return stats
+
+    def _stop_controller(self):
+        if self.controller is not None:
+            self.controller.stop()
+            self.controller = None
+
+    def _reset_arm(self, client, q):
+        client.set_params('lfd_sim', {'initial_q': list(map(float, q))})
+        client.call('/sim/reset')
+
+    def _ik(self, position, quaternion):
+        from lfd_ros.robot_model import HOME_Q, RobotModel
+        model = RobotModel(self.tool)
+        return model.inverse_kinematics(position, quaternion, q_init=HOME_Q[self.task])
+
+    # ------------------------------------------------------------------ protocol
+    def run(self):
+        from lfd_ros.experiment_client import ExperimentClient, OrchestrationError
+        os.makedirs(self.out, exist_ok=True)
+        domain = pick_domain_id(os.getpid() + 17 * TASKS.index(self.task))
+        try:
+            with ProcessGroup(domain_id=domain, log_dir=os.path.join(self.out, 'logs')) as g:
+                client = ExperimentClient()
+                try:
+                    self._protocol(g, client)
+                finally:
+                    self._stop_controller()
+                    client.close()
+        except OrchestrationError as exc:
+            raise CliError(f'{self.task}: {exc} (node logs in {self.out}/logs)') from None
+        self.progress.end()
+        from lfd_ros.experiment_report import write_robot_report
+        self.progress.phase('report', 'metrics.json, report.md, figures')
+        metrics = write_robot_report(self)
+        self.progress.end()
+        return metrics
+
+    def _protocol(self, g, client):
+        p = self.progress
+        sim_params = {'scene': self.scene, 'mode': 'lockstep', 'teach_mode': True,
+                      'publish_clock': True, 'seed': self.args.seed}
+        p.phase('start', f'lfd_sim ({self.scene}, lockstep), lfd_recorder on ROS_DOMAIN_ID '
+                         f'{g.domain_id}; logs in {g.log_dir}')
+        sim = g.start('lfd_sim', params=sim_params)
+        g.start('lfd_recorder', params={'demo_dir': self.bag_root, 'task': self.task})
+        client.wait_for(client.sim_time, 60, 'lfd_sim to publish /franka/ee_pose')
+        demo_dir = os.path.join(self.bag_root, self.task)
+        have = os.path.isdir(demo_dir) and any(n.startswith('demo_') for n in os.listdir(demo_dir))
+        if self.args.reuse and have:
+            p.phase('demonstrate', f'--reuse: keeping the bags in {demo_dir}')
+        else:
+            if have:
+                import shutil
+                shutil.rmtree(demo_dir)
+            p.phase('demonstrate', f'{self.n_demos} demonstrations by lfd_demonstrator '
+                                   '(teach mode, hand wrench)')
+            demo_params = {'task': self.task, 'n_demos': self.n_demos, 'seed': self.args.seed,
+                           'use_sim_time': True}
+            if self.quick:
+                demo_params['quick'] = True
+            demonstrator = g.start('lfd_demonstrator', params=demo_params)
+            client.call('/demonstrator/run', timeout=1800 if not self.quick else 600)
+            demonstrator.stop()
+        p.phase('learn', 'learner/learn (DTW, rolling-window inference, DMP)')
+        learner = g.start('lfd_learner', params={'demo_dir': self.bag_root, 'task': self.task,
+                                                 'model_path': self.model_path})
+        p.note(client.call('/learner/learn', timeout=600))
+        learner.stop()
+        from lfd_ros.model import LfDModel
+        self.model = LfDModel.load(self.model_path)
+        client.set_params('lfd_sim', {'teach_mode': False})
+        g.start('lfd_playback', params={'model_path': self.model_path, 'use_sim_time': True,
+                                        'hold_after': self.hold_after,
+                                        'start_from_current': True})
+        dmp = self.model.dmp
+        for variant in self.variants():
+            p.phase('reproduce', f'{variant}: reset to the learned start, play back')
+            self.reproductions[variant] = self._reproduce(
+                g, client, variant, dmp.start_position_, dmp.start_quaternion_)
+        if self.task == 'watering':
+            p.phase('generalise', 'start +0.05 m x, +pi/66 about y; goal +0.15 m z, -pi/16 y')
+            rot = lambda a: Q.quat_from_rotvec([0.0, a, 0.0])  # noqa: E731
+            start = (dmp.start_position_ + [0.05, 0.0, 0.0],
+                     Q.multiply(rot(np.pi / 66), dmp.start_quaternion_))
+            goal = (dmp.goal_position_ + [0.0, 0.0, 0.15],
+                    Q.multiply(rot(-np.pi / 16), dmp.goal_quaternion_))
+            self.generalisation_goal = goal
+            self.reproductions['generalised'] = self._reproduce(
+                g, client, 'K_var', *start, goal=goal, name='generalised',
+                hold=max(self.hold_after, 6.0 if not self.quick else 4.0))
+        if not (self.quick or self.args.no_realtime):
+            p.phase('realtime', 'K_var again with lfd_sim on the wall clock (1 kHz)')
+            sim.stop()
+            q0 = self._ik(dmp.start_position_, dmp.start_quaternion_)
+            sim_params.update(mode='realtime', teach_mode=False, initial_q=list(q0))
+            g.start('lfd_sim', params=sim_params, log_name='lfd_sim_realtime')
+            client.wait_for(client.sim_time, 60, 'lfd_sim (realtime) to publish')
+            variant = self.variants()[0]
+            self.reproductions['realtime'] = self._reproduce(
+                g, client, variant, dmp.start_position_, dmp.start_quaternion_,
+                name='realtime', reset=False)
+
+    def variants(self):
+        return ('K_var', 'K_min', 'K_max') if self.task == 'watering' else ('K_var_ff',
+                                                                            'K_var_fb')
+
+    def _reproduce(self, g, client, variant, start_pos, start_quat, goal=None, name=None,
+                   hold=None, reset=True):
+        """One reproduction: returns a dict of the logged setpoints and the recorded bag."""
+        from lfd_ros.bag_io import read_demonstration
+        name = name or variant
+        self._stop_controller()
+        if reset:
+            self._reset_arm(client, self._ik(start_pos, start_quat))
+        stats_path = self._start_controller(g, name)
+        client.wait_sim_time(0.5, 60)     # the controller takes over and settles
+        client.set_params('recorder', {'demo_dir': os.path.join(self.out, 'bags'),
+                                       'task': f'repro_{name}'})
+        mode = variant.split('_')[0] + '_' + variant.split('_')[1]
+        hold = self.hold_after if hold is None else hold
+        goal_param = [] if goal is None else [*goal[0], *Q.xyzw_from_wxyz(goal[1])]
+        client.set_params('playback', {'stiffness_mode': mode, 'goal': goal_param,
+                                       'hold_after': float(hold)})
+        client.call('/recorder/start')
+        client.setpoints.clear()
+        client.states.pop('/lfd/playback/state', None)
+        client.call('/playback/start')
+        tau = float(self.model.dmp.tau_)
+        client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold))
+        msg = client.call('/recorder/stop', timeout=60)
+        bag_dir = os.path.join(self.out, 'bags', f'repro_{name}')
+        bag = sorted(os.path.join(bag_dir, d) for d in os.listdir(bag_dir))[-1]
+        self._stop_controller()
+        stats = None
+        if os.path.exists(stats_path):
+            with open(stats_path, encoding='utf-8') as f:
+                stats = json.load(f)
+        t, pos, quat, wrench = client.setpoints.arrays()
+        actual = read_demonstration(bag)
+        self.progress.note(f'{name}: {len(t)} setpoints, {len(actual)} recorded samples '
+                           f'({msg.splitlines()[0][:80]})')
+        return {'variant': variant, 'setpoint_t': t, 'setpoint_position': pos,
+                'setpoint_quaternion': quat, 'setpoint_wrench': wrench, 'actual': actual,
+                'bag': bag, 'controller_stats': stats, 'tau': tau, 'hold': hold}
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,200 @@
+"""The orchestrator's side of the ROS graph: service calls, remote parameters, waits, logs.
+
+``lfd-experiment`` drives the nodes only through topics and services, like a user with
+``ros2 service call`` would. This module wraps one private-context rclpy node that is
+spun in a background thread, with blocking helpers that never wait forever.
+"""
+import threading
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from lfd_ros import qos
+from lfd_ros.ros_conversions import pose_from_msg, stamp_to_sec, wrench_from_msg
+
+__all__ = ['ExperimentClient', 'OrchestrationError', 'SetpointLog']
+
+
+class OrchestrationError(RuntimeError):
+    """A phase of the protocol failed (message says which and where the logs are)."""
+
+
+class SetpointLog:
+    """Thread-safe log of the playback setpoints (pose and wrench, stamped in sim time)."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.clear()
+
+    def clear(self):
+        with getattr(self, 'lock', threading.Lock()):
+            self.pose_t, self.pos, self.quat = [], [], []
+            self.wrench_t, self.wrench = [], []
+
+    def add_pose(self, msg):
+        try:
+            p, q = pose_from_msg(msg)
+        except ValueError:
+            return
+        with self.lock:
+            self.pose_t.append(stamp_to_sec(msg.header.stamp))
+            self.pos.append(p)
+            self.quat.append(q)
+
+    def add_wrench(self, msg):
+        try:
+            w = wrench_from_msg(msg)
+        except ValueError:
+            return
+        with self.lock:
+            self.wrench_t.append(stamp_to_sec(msg.header.stamp))
+            self.wrench.append(w)
+
+    def arrays(self):
+        """(t (n,), position (n,3), quaternion (n,4), wrench (n,6) on the pose stamps)."""
+        with self.lock:
+            t = np.array(self.pose_t)
+            pos, quat = np.array(self.pos).reshape(-1, 3), np.array(self.quat).reshape(-1, 4)
+            wt, w = np.array(self.wrench_t), np.array(self.wrench).reshape(-1, 6)
+        order = np.argsort(t, kind='stable')
+        t, pos, quat = t[order], pos[order], quat[order]
+        if len(wt):
+            o = np.argsort(wt, kind='stable')
+            wt, w = wt[o], w[o]
+            wr = np.column_stack([np.interp(t, wt, w[:, i]) for i in range(6)])
+        else:
+            wr = np.zeros((len(t), 6))
+        return t, pos, quat, wr
+
+
+class ExperimentClient:
+    """One rclpy node in its own Context, spun in a daemon thread."""
+
+    def __init__(self, name='lfd_experiment'):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.states = {}
+        self.setpoints = SetpointLog()
+        self._latest_pose = None
+        self._clients = {}
+        self._param_clients = {}
+        self._sim_time = None
+        n = self.node
+        for topic in ('/lfd/playback/state', '/demonstrator/state'):
+            n.create_subscription(String, topic, self._state_cb(topic), qos.LATCHED)
+        n.create_subscription(String, '/lfd/controller/stats', self._state_cb('controller'),
+                              qos.LATCHED)
+        n.create_subscription(PoseStamped, '/lfd/desired_pose', self.setpoints.add_pose,
+                              qos.SETPOINT)
+        n.create_subscription(WrenchStamped, '/lfd/desired_wrench', self.setpoints.add_wrench,
+                              qos.SETPOINT)
+        n.create_subscription(PoseStamped, '/franka/ee_pose', self._on_pose, qos.STATE)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown races end the thread quietly
+            pass
+
+    def _state_cb(self, key):
+        def cb(msg):
+            self.states[key] = msg.data
+        return cb
+
+    def _on_pose(self, msg):
+        self._latest_pose = msg
+        self._sim_time = stamp_to_sec(msg.header.stamp)
+
+    # ------------------------------------------------------------------ queries
+    def sim_time(self):
+        """Stamp of the latest /franka/ee_pose [s] (simulated time), or None."""
+        return self._sim_time
+
+    def current_pose(self):
+        """(position, quaternion wxyz) of the latest /franka/ee_pose, or None."""
+        msg = self._latest_pose
+        return None if msg is None else pose_from_msg(msg)
+
+    def wait_for(self, predicate, timeout, what):
+        """Poll ``predicate()`` every 50 ms; OrchestrationError naming ``what`` on timeout."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = predicate()
+            if value:
+                return value
+            time.sleep(0.05)
+        raise OrchestrationError(f'timed out after {timeout:.0f} s waiting for {what}')
+
+    def wait_state(self, key, values, timeout):
+        values = (values,) if isinstance(values, str) else tuple(values)
+        return self.wait_for(lambda: self.states.get(key) in values and self.states[key],
+                             timeout, f'{key} in {values} (last: {self.states.get(key)!r})')
+
+    def wait_sim_time(self, dt, timeout):
+        """Wait until simulated time advanced by ``dt`` [s]."""
+        t0 = self.wait_for(self.sim_time, timeout, 'the simulation (/franka/ee_pose)')
+        self.wait_for(lambda: (self.sim_time() or 0) >= t0 + dt, timeout,
+                      f'{dt} s of simulated time')
+
+    # ------------------------------------------------------------------ actions
+    def call(self, service, timeout=30.0, check=True):
+        """Call a std_srvs/Trigger service; returns its message (raises on failure)."""
+        cli = self._clients.get(service)
+        if cli is None:
+            cli = self._clients[service] = self.node.create_client(Trigger, service)
+        if not cli.wait_for_service(timeout_sec=min(timeout, 30.0)):
+            raise OrchestrationError(f'service {service} not available')
+        future = cli.call_async(Trigger.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            raise OrchestrationError(f'service {service} did not answer within {timeout:.0f} s')
+        res = future.result()
+        if check and not res.success:
+            raise OrchestrationError(f'{service} failed: {res.message}')
+        return res.message
+
+    def set_params(self, node_name, values, timeout=10.0):
+        """Set parameters of a remote node (``{name: value}``); raises if any is refused."""
+        pc = self._param_clients.get(node_name)
+        if pc is None:
+            pc = self._param_clients[node_name] = AsyncParameterClient(self.node, node_name)
+        if not pc.wait_for_services(timeout_sec=timeout):
+            raise OrchestrationError(f'parameter services of {node_name} not available')
+        params = [Parameter(k, value=_param_value(v)) for k, v in values.items()]
+        future = pc.set_parameters(params)
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            raise OrchestrationError(f'{node_name}: set_parameters did not answer')
+        for p, r in zip(params, future.result().results):
+            if not r.successful:
+                raise OrchestrationError(f'{node_name}: parameter {p.name} refused: {r.reason}')
+
+    def close(self):
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+
+
+def _param_value(v):
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [float(x) for x in v]
+    return v
