@@ -12,9 +12,10 @@ __all__ = ['config_dir', 'load_params', 'flatten']
 
 def config_dir():
     """The package's config directory (source tree, or share/lfd_ros/config when installed)."""
+    import sys
     here = os.path.dirname(os.path.abspath(__file__))
     for cand in (os.path.join(here, '..', 'config'),
-                 os.path.join(here, 'data', 'config')):
+                 os.path.join(sys.prefix, 'share', 'lfd_ros', 'config')):
         if os.path.isdir(cand):
             return os.path.normpath(cand)
     try:
