@@ -128,26 +128,29 @@ def task_space_inertia(jacobian, mass_matrix, regularization=1e-6):
         Lambda [kg, kg m, kg m^2 blocks].
     minv_jt : ndarray, shape (n, 6)
         ``M^-1 J^T``.
+    r : ndarray, shape (6, 6)
+        Lower Cholesky factor, ``R R^T = J M^-1 J^T``.
     r_inv : ndarray, shape (6, 6)
-        ``R^-1`` where ``R R^T = J M^-1 J^T`` (Cholesky), so ``Lambda = R^-T R^-1``.
+        ``R^-1``, so that ``Lambda = R^-T R^-1``.
     """
     minv_jt = np.linalg.solve(mass_matrix, jacobian.T)
     a = jacobian @ minv_jt
     a.flat[::7] += regularization
-    r_inv = np.linalg.inv(np.linalg.cholesky(a))
+    r = np.linalg.cholesky(a)
+    r_inv = np.linalg.inv(r)
     lam = r_inv.T @ r_inv
-    return lam, minv_jt, r_inv
+    return lam, minv_jt, r, r_inv
 
 
-def critical_damping(stiffness, r_inv, zeta=1.0):
+def critical_damping(stiffness, r, r_inv, zeta=1.0):
     """Damping matrix by double diagonalisation of (Lambda, K) (Albu-Schaeffer et al. 2003).
 
     Parameters
     ----------
     stiffness : ndarray, shape (6, 6)
         Symmetric positive semi-definite stiffness K [N/m, Nm/rad].
-    r_inv : ndarray, shape (6, 6)
-        From :func:`task_space_inertia`: ``Lambda = R^-T R^-1``.
+    r, r_inv : ndarray, shape (6, 6)
+        From :func:`task_space_inertia`: ``R R^T = Lambda^-1``, so ``Lambda = R^-T R^-1``.
     zeta : float
         Damping ratio of every mode (1 = critical).
 
@@ -159,13 +162,14 @@ def critical_damping(stiffness, r_inv, zeta=1.0):
     Notes
     -----
     With ``B = R^T K R = L^-1 K L^-T = U diag(w) U^T`` the modal coordinates
-    ``z = U^T L^T e`` obey ``z_i'' + 2 zeta sqrt(w_i) z_i' + w_i z_i = 0``.
+    ``z = U^T L^T e`` obey ``z_i'' + 2 zeta sqrt(w_i) z_i' + w_i z_i = 0``. The result
+    does not depend on which factor L of Lambda is used.
     """
-    r = np.linalg.inv(r_inv)
     b = r.T @ stiffness @ r
     w, u = np.linalg.eigh(b)
     np.maximum(w, 0.0, out=w)
-    sqrt_b = (u * np.sqrt(w)) @ u.T
+    np.sqrt(w, out=w)
+    sqrt_b = (u * w) @ u.T
     return (2.0 * zeta) * (r_inv.T @ sqrt_b @ r_inv)
 
 
@@ -215,8 +219,10 @@ def limit_torque(tau, tau_prev, limits, max_step, out=None):
     """
     if out is None:
         out = np.empty_like(tau)
-    np.clip(tau, tau_prev - max_step, tau_prev + max_step, out=out)
-    np.clip(out, -limits, limits, out=out)
+    np.minimum(tau, tau_prev + max_step, out=out)
+    np.maximum(out, tau_prev - max_step, out=out)
+    np.minimum(out, limits, out=out)
+    np.maximum(out, -limits, out=out)
     return out, int(np.count_nonzero(out != tau))
 
 
@@ -315,8 +321,10 @@ class ForcePI:
 
     ``F_f = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt`` (our sign convention: both
     wrenches are exerted by the tool on the environment). Anti-windup: the integral is
-    clamped to ``+-integral_limit`` [N, Nm] and frozen (conditional integration) on a
-    tick whose previous command was torque-saturated.
+    clamped to ``+-integral_limit`` [N, Nm], frozen (conditional integration) on a tick
+    whose previous command was torque-saturated, and, per axis, only integrates while
+    ``|F_m| >= contact_threshold`` (in free space before contact the error is the whole
+    desired force; integrating it would make the arm hit the surface hard).
 
     Parameters
     ----------
@@ -326,14 +334,19 @@ class ForcePI:
         Integral gains [1/s].
     integral_limit : array-like, shape (6,)
         Bound of ``K_I int(.)`` [N, Nm].
+    contact_threshold : array-like, shape (6,)
+        Integrate an axis only while its measured magnitude is at least this [N, Nm].
     """
 
-    def __init__(self, kp, ki, integral_limit):
+    def __init__(self, kp, ki, integral_limit, contact_threshold=0.0):
         self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (6,)).copy()
         self.ki = np.broadcast_to(np.asarray(ki, dtype=float), (6,)).copy()
         self.integral_limit = np.broadcast_to(
             np.asarray(integral_limit, dtype=float), (6,)).copy()
+        self.contact_threshold = np.broadcast_to(
+            np.asarray(contact_threshold, dtype=float), (6,)).copy()
         self.integral = np.zeros(6)   # K_I int(F_d - F_m) dt [N, Nm]
+        self._gate = np.zeros(6)
         self._err = np.zeros(6)
         self.out = np.zeros(6)
 
@@ -345,9 +358,12 @@ class ForcePI:
         np.subtract(wrench_d, wrench_meas, out=self._err)
         self._err *= selection
         if not freeze:
-            self.integral += (self.ki * dt) * self._err
-            np.clip(self.integral, -self.integral_limit, self.integral_limit,
-                    out=self.integral)
+            np.greater_equal(np.abs(wrench_meas), self.contact_threshold, out=self._gate)
+            self._gate *= self.ki * dt
+            self._gate *= self._err
+            self.integral += self._gate
+            np.minimum(self.integral, self.integral_limit, out=self.integral)
+            np.maximum(self.integral, -self.integral_limit, out=self.integral)
         np.multiply(self.kp, self._err, out=self.out)
         self.out += wrench_d
         self.out += self.integral
@@ -572,7 +588,7 @@ class HybridForceImpedanceLaw:
     def __init__(self, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
                  stiffness=(400.0, 400.0, 400.0, 12.0, 12.0, 12.0), damping_ratio=1.0,
                  force_damping=0.0, force_kp=0.0, force_ki=0.0, force_integral_limit=10.0,
-                 force_filter_cutoff=50.0, nullspace_stiffness=5.0, nullspace_damping=None,
+                 force_contact_threshold=0.0, force_filter_cutoff=50.0, nullspace_stiffness=5.0, nullspace_damping=None,
                  q_nullspace=None, torque_limits=TORQUE_LIMITS_PANDA,
                  torque_rate_limit=TORQUE_RATE_LIMIT_PANDA, coriolis_compensation=True,
                  tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6):
@@ -583,7 +599,8 @@ class HybridForceImpedanceLaw:
         self.k = stiffness_matrix(stiffness)
         self.zeta = float(damping_ratio)
         self.force_damping = np.broadcast_to(np.asarray(force_damping, float), (6,)).copy()
-        self.force_pi = ForcePI(force_kp, force_ki, force_integral_limit)
+        self.force_pi = ForcePI(force_kp, force_ki, force_integral_limit,
+                                force_contact_threshold)
         self.force_filter = LowPassFilter(6, force_filter_cutoff)
         self.kn = np.broadcast_to(np.asarray(nullspace_stiffness, float), (n,)).copy()
         if nullspace_damping is None:
@@ -714,8 +731,9 @@ class HybridForceImpedanceLaw:
         # stiffness: requested K, masked to the impedance axes, reached through the tank
         np.multiply(stiffness_d, self._pp, out=self._kp)
         self.last.tank_fraction = self.tank.apply(self.k, self._kp, err)
-        lam, minv_jt, r_inv = task_space_inertia(jacobian, mass_matrix, self.regularization)
-        d = critical_damping(self.k, r_inv, self.zeta)
+        lam, minv_jt, r, r_inv = task_space_inertia(jacobian, mass_matrix,
+                                                    self.regularization)
+        d = critical_damping(self.k, r, r_inv, self.zeta)
         d *= self._pp
         self.damping[:] = d
         # F_imp on the impedance axes: K e - D v

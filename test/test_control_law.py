@@ -103,9 +103,10 @@ def test_critical_damping_modes_are_critically_damped():
     lam = a @ a.T + 0.5 * np.eye(6)                  # full, coupled inertia
     b = rng.normal(size=(6, 6))
     k = b @ b.T * 100.0 + np.diag([600, 600, 600, 15, 15, 15.0])
-    r_inv = np.linalg.inv(np.linalg.cholesky(np.linalg.inv(lam)))
+    r = np.linalg.cholesky(np.linalg.inv(lam))
+    r_inv = np.linalg.inv(r)
     np.testing.assert_allclose(r_inv.T @ r_inv, lam, rtol=1e-9)
-    d = CL.critical_damping(k, r_inv, 1.0)
+    d = CL.critical_damping(k, r, r_inv, 1.0)
     np.testing.assert_allclose(d, d.T, atol=1e-9 * np.abs(d).max())
     assert np.linalg.eigvalsh(d).min() > 0
     # state matrix of  lam e'' + d e' + k e = 0: critical damping = double real poles
@@ -118,14 +119,15 @@ def test_critical_damping_modes_are_critically_damped():
     np.testing.assert_allclose(np.sort(ev.real), expected, rtol=1e-3)
     assert np.max(np.abs(ev.imag)) < 1e-3 * np.max(np.abs(ev))
     # zeta = 0.3 must give oscillatory poles (the check above can fail)
-    d3 = CL.critical_damping(k, r_inv, 0.3)
+    d3 = CL.critical_damping(k, r, r_inv, 0.3)
     ev3 = np.linalg.eigvals(np.block([[np.zeros((6, 6)), np.eye(6)], [-li @ k, -li @ d3]]))
     assert np.max(np.abs(ev3.imag)) > 0.5
     # diagonal inertia and stiffness: D = 2 sqrt(k m) per axis
     lam_d = np.diag([2.0, 3.0, 4.0, 0.1, 0.2, 0.3])
     k_d = np.diag([600.0, 40.0, 100.0, 15.0, 3.0, 12.0])
-    r_d = np.linalg.inv(np.linalg.cholesky(np.linalg.inv(lam_d)))
-    np.testing.assert_allclose(CL.critical_damping(k_d, r_d), 2 * np.sqrt(k_d * lam_d),
+    r_d = np.linalg.cholesky(np.linalg.inv(lam_d))
+    np.testing.assert_allclose(CL.critical_damping(k_d, r_d, np.linalg.inv(r_d)),
+                               2 * np.sqrt(k_d * lam_d),
                                atol=1e-9)
 
 
@@ -135,7 +137,7 @@ def test_task_space_inertia_and_nullspace(robot):
         q = HOME_Q['empty'] + rng.normal(scale=0.3, size=7)
         robot.update(q, np.zeros(7))
         J, M = robot.jacobian, robot.mass_matrix
-        lam, minv_jt, r_inv = CL.task_space_inertia(J, M, regularization=0.0)
+        lam, minv_jt, _, _ = CL.task_space_inertia(J, M, regularization=0.0)
         np.testing.assert_allclose(lam, np.linalg.inv(J @ np.linalg.inv(M) @ J.T), rtol=1e-8)
         tau0 = rng.normal(size=7)
         tn = CL.nullspace_torque(tau0, J, minv_jt, lam)

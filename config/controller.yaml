@@ -1,0 +1,64 @@
+# lfd_controller parameters (node "controller"): the hybrid force / variable-impedance
+# controller of thesis 3.5-3.6, see lfd_ros/control_law.py for the law and its design
+# choices. Thesis defaults: no force feedback (gains 0). Tuned force-feedback gains for the
+# whiteboard live in config/controller_drawing.yaml (pass it as a second --params-file).
+controller:
+  ros__parameters:
+    # task in config/tasks.yaml: gives the tool (Pinocchio model) and the selection matrix
+    # S unless tool / selection are set here; '' = no task
+    task: ''
+    # tool on the flange: none | pen | watering_can ('' = the task's tool, or none)
+    tool: ''
+    # S flags (x, y, z, rx, ry, rz), 1 = force-controlled; [] = the task's (or all 0)
+    selection: []
+    # nominal control period [s]: the sim publishes /joint_states at 1 kHz and the law runs
+    # once per message; this is only the reference of the jitter / missed-cycle statistics
+    period: 0.001
+    # stiffness used until /lfd/stiffness arrives (thesis constant-stiffness runs)
+    stiffness_default: [400.0, 400.0, 400.0, 12.0, 12.0, 12.0]
+    # stiffness setpoints beyond these are rejected (thesis K_max: 600 N/m, 15 Nm/rad)
+    stiffness_max_translational: 3000.0
+    stiffness_max_rotational: 300.0
+    # damping ratio of every task-space mode (double diagonalisation with Lambda(q))
+    damping_ratio: 1.0
+    # damping on the force-controlled axes [Ns/m x3, Nms/rad x3] (0 = thesis (25))
+    force_damping: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    force_feedback:
+      # PI force feedback of (26) on the S axes; 0 = feed-forward only (the thesis)
+      kp: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]       # [1/s]
+      # anti-windup: |K_I * integral| <= this [N x3, Nm x3]
+      integral_limit: [5.0, 5.0, 5.0, 0.5, 0.5, 0.5]
+      # integrate an axis only while |measured| >= this (no wind-up before contact)
+      contact_threshold: [1.0, 1.0, 1.0, 0.05, 0.05, 0.05]
+      # first-order low-pass of the measured wrench [Hz] (0 = unfiltered)
+      filter_cutoff: 30.0
+    # null-space posture term for the redundant 7th DoF
+    nullspace_stiffness: 10.0        # [Nm/rad]
+    nullspace_damping: 2.0           # [Nms/rad]
+    nullspace_posture: initial       # initial (first joint state) | home (HOME_Q of the task)
+    # safety: joint torque saturation ([] = robot_model.TORQUE_LIMITS = 87 x4, 12 x3 Nm)
+    # and the Franka torque rate limit [Nm/s]
+    torque_limits: []
+    torque_rate_limit: 1000.0
+    # tau_comp = C dq + g (true) or g (false)
+    coriolis_compensation: true
+    # energy tank that keeps stiffness changes passive [J]
+    energy_tank:
+      initial: 0.5
+      max: 1.0
+      min: 0.01
+    # added to J M^-1 J^T before inverting (bounded Lambda near singularities)
+    inertia_regularization: 1.0e-6
+    # pose setpoints older than this -> hold the measured pose, zero desired wrench [s]
+    watchdog_timeout: 0.1
+    # setpoint rendering: ramp from the current reference to each new setpoint over one
+    # measured setpoint period, clipped to [min_period, max_period] [s]
+    interpolation:
+      min_period: 0.001
+      max_period: 0.05
+      initial_period: 0.01
+    # statistics: logged and published on /lfd/controller/stats every stats_period [s]
+    stats_period: 5.0
+    stats_capacity: 600000
+    stats_file: ''

@@ -1,0 +1,506 @@
+"""lfd_controller: the 1 kHz hybrid force / variable-impedance torque controller node.
+
+Thin node around :mod:`lfd_ros.control_law`: it turns messages into arrays, runs the
+robot model (Pinocchio, :mod:`lfd_ros.robot_model`, the same model the simulation is
+built from) and the law once per ``/joint_states`` message (event-driven: in the
+simulation's lockstep mode this is what advances the loop), and publishes the torques.
+
+Subscribes
+    ``/joint_states`` (sensor_msgs/JointState, read by joint *name*),
+    ``/ft_sensor/wrench`` (measured wrench the tool exerts on the environment),
+    ``/lfd/desired_pose``, ``/lfd/desired_wrench``, ``/lfd/stiffness``.
+Publishes
+    ``/franka/effort_command`` (std_msgs/Float64MultiArray, 7 torques [Nm], in
+    ``robot_model.JOINT_NAMES`` order), ``/lfd/controller/stats`` (std_msgs/String,
+    JSON, latched; timing and counters, also logged every ``stats_period`` s and at exit).
+
+Time base: the stamp of the latest ``/joint_states`` (simulated time in the sim, robot
+time on a real arm); setpoint arrival times, the interpolation and the watchdog use it.
+
+Reference handling: each setpoint stream is rendered by a first-order-hold ramp from the
+current reference to the newest setpoint over one measured setpoint period (slerp for
+the orientation), see :class:`lfd_ros.control_law.VectorInterpolator`. If no pose
+setpoint arrives for ``watchdog_timeout`` s, the controller latches the *measured* pose
+at that moment and holds it with zero desired wrench (the S axes then fall back to
+impedance control) until setpoints resume. Malformed setpoints are logged, counted and
+dropped; they never reach the law.
+"""
+import json
+import signal
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from lfd_ros import qos
+from lfd_ros.control_law import (HybridForceImpedanceLaw, QuaternionInterpolator,
+                                 VectorInterpolator, selection_matrix, stiffness_matrix)
+from lfd_ros.params import default_params
+from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
+                                     pose_from_msg, stamp_to_sec, wrench_from_msg)
+
+__all__ = ['ControllerNode', 'TickStats', 'main', 'PARAMS', 'RUNTIME_PARAMS']
+
+NODE = 'controller'
+
+_V6 = '6 values (x, y, z, rx, ry, rz)'
+PARAMS = {
+    'task': ParamSpec("task of config/tasks.yaml: its tool and selection matrix are used "
+                      "unless tool / selection are given; '' = none"),
+    'tool': ParamSpec("tool on the flange (robot_model.TOOLS); '' = the task's (or 'none')"),
+    'selection': ParamSpec('S flags (x, y, z, rx, ry, rz), 1 = force-controlled axis; '
+                           "[] = the task's (or all 0)", kind='integer_array'),
+    'period': ParamSpec('nominal control period [s] (jitter / missed-cycle reference)',
+                        1e-4, 0.01),
+    'stiffness_default': ParamSpec('stiffness until /lfd/stiffness arrives [N/m x3, Nm/rad x3]'),
+    'stiffness_max_translational': ParamSpec(
+        'stiffness setpoints with a larger translational diagonal entry are rejected [N/m]',
+        0.0, 1e5),
+    'stiffness_max_rotational': ParamSpec(
+        'stiffness setpoints with a larger rotational diagonal entry are rejected [Nm/rad]',
+        0.0, 1e4),
+    'damping_ratio': ParamSpec('damping ratio of every task-space mode (1 = critical)', 0.0, 5.0),
+    'force_damping': ParamSpec(f'damping on force-controlled axes [Ns/m, Nms/rad], {_V6}'),
+    'force_feedback.kp': ParamSpec(f'proportional force feedback gain K_P of (26) [-], {_V6}'),
+    'force_feedback.ki': ParamSpec(f'integral force feedback gain K_I of (26) [1/s], {_V6}'),
+    'force_feedback.integral_limit': ParamSpec(
+        f'anti-windup clamp of K_I * integral [N, Nm], {_V6}'),
+    'force_feedback.contact_threshold': ParamSpec(
+        f'integrate an axis only while |measured| >= this [N, Nm], {_V6}'),
+    'force_feedback.filter_cutoff': ParamSpec(
+        'first-order low-pass cut-off of the measured wrench [Hz] (0 = none)', 0.0, 1000.0),
+    'nullspace_stiffness': ParamSpec('null-space posture stiffness K_n [Nm/rad]', 0.0, 500.0),
+    'nullspace_damping': ParamSpec('null-space posture damping D_n [Nms/rad]', 0.0, 100.0),
+    'nullspace_posture': ParamSpec("posture of the null-space term: 'initial' (first joint "
+                                   "state) or 'home' (robot_model.HOME_Q of the task)",
+                                   choices=('initial', 'home')),
+    'torque_limits': ParamSpec('joint torque saturation [Nm], 7 values; [] = '
+                               'robot_model.TORQUE_LIMITS', kind='double_array'),
+    'torque_rate_limit': ParamSpec('joint torque rate limit [Nm/s]', 1.0, 1e5),
+    'coriolis_compensation': ParamSpec('tau_comp = C dq + g (true) or g only (false)'),
+    'energy_tank.initial': ParamSpec('energy tank at start [J]', 0.0, 1e3),
+    'energy_tank.max': ParamSpec('energy tank cap [J]', 0.0, 1e3),
+    'energy_tank.min': ParamSpec('energy tank floor [J]', 0.0, 1e3),
+    'inertia_regularization': ParamSpec('added to J M^-1 J^T before inverting it', 0.0, 1.0),
+    'watchdog_timeout': ParamSpec('pose setpoints older than this -> hold the measured pose [s]',
+                                  0.005, 10.0),
+    'interpolation.min_period': ParamSpec('shortest setpoint ramp [s]', 0.0, 1.0),
+    'interpolation.max_period': ParamSpec('longest setpoint ramp [s]', 0.0, 1.0),
+    'interpolation.initial_period': ParamSpec('setpoint ramp before the period is measured [s]',
+                                              0.0, 1.0),
+    'stats_period': ParamSpec('log and publish statistics every ... [s] (wall time)',
+                              0.1, 3600.0),
+    'stats_capacity': ParamSpec('ticks kept for the timing statistics', 1000, 10_000_000),
+    'stats_file': ParamSpec("write the final statistics as JSON to this path at exit ('' = no)"),
+}
+#: Parameters that may be changed while the node runs (the others need a restart).
+RUNTIME_PARAMS = ('selection', 'force_feedback.kp', 'force_feedback.ki', 'watchdog_timeout')
+
+
+class TickStats:
+    """Preallocated ring buffers of per-tick timings, summarised on demand.
+
+    Parameters
+    ----------
+    capacity : int
+        Samples kept (older ones are overwritten).
+    nominal_period : float
+        Expected command period [s]; jitter is ``|period - nominal|`` and a missed
+        cycle is a period above ``1.5 * nominal``.
+    """
+
+    def __init__(self, capacity, nominal_period):
+        self.compute = np.zeros(capacity)
+        self.period = np.zeros(capacity)
+        self.capacity = int(capacity)
+        self.nominal = float(nominal_period)
+        self.n_compute = 0
+        self.n_period = 0
+        self.t_last_pub = None
+        self.mark_compute = 0
+        self.mark_period = 0
+
+    def add(self, compute_s, t_pub):
+        self.compute[self.n_compute % self.capacity] = compute_s
+        self.n_compute += 1
+        if self.t_last_pub is not None:
+            self.period[self.n_period % self.capacity] = t_pub - self.t_last_pub
+            self.n_period += 1
+        self.t_last_pub = t_pub
+
+    def _window(self, buf, n, start):
+        lo = max(start, n - self.capacity)
+        if n <= lo:
+            return buf[:0]
+        i0, i1 = lo % self.capacity, n % self.capacity
+        if i0 < i1:
+            return buf[i0:i1]
+        return np.concatenate([buf[i0:], buf[:i1]])
+
+    def summary(self, since_mark=False):
+        """Dict of timing statistics [ms] over the buffer (or since the last mark)."""
+        c = self._window(self.compute, self.n_compute,
+                         self.mark_compute if since_mark else 0)
+        p = self._window(self.period, self.n_period, self.mark_period if since_mark else 0)
+        out = {'ticks': int(c.size)}
+        if c.size:
+            out['compute_p50_ms'] = 1e3 * float(np.percentile(c, 50))
+            out['compute_p99_ms'] = 1e3 * float(np.percentile(c, 99))
+            out['compute_max_ms'] = 1e3 * float(np.max(c))
+        if p.size:
+            jit = np.abs(p - self.nominal)
+            out['period_mean_ms'] = 1e3 * float(np.mean(p))
+            out['period_p99_jitter_ms'] = 1e3 * float(np.percentile(jit, 99))
+            out['period_max_ms'] = 1e3 * float(np.max(p))
+            out['missed'] = int(np.count_nonzero(p > 1.5 * self.nominal))
+            out['missed_fraction'] = out['missed'] / p.size
+        return out
+
+    def mark(self):
+        self.mark_compute, self.mark_period = self.n_compute, self.n_period
+
+
+class ControllerNode(Node):
+    """The ``controller`` node (executable ``lfd_controller``)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE, **kwargs)
+        self.p = declare_parameters(self, PARAMS, default_params(NODE))
+        g = self._p
+        # -- task: tool and selection matrix ------------------------------------------
+        task = g('task')
+        tool, selection = g('tool'), list(g('selection'))
+        if task:
+            tasks = default_params('tasks')
+            if f'{task}.tool' not in tasks:
+                raise ValueError(f'controller: unknown task {task!r}')
+            tool = tool or tasks[f'{task}.tool']
+            selection = selection or list(tasks[f'{task}.selection'])
+        selection = selection or [0] * 6
+        self.task = task
+        self.tool = tool or 'none'
+        from lfd_ros import robot_model as rm   # Pinocchio: node-side only
+        self.rm = rm
+        self.model = rm.RobotModel(self.tool)
+        self.joint_names = list(rm.JOINT_NAMES)
+        n = len(self.joint_names)
+        limits = np.asarray(g('torque_limits') or rm.TORQUE_LIMITS, float)
+        self.dt_nominal = g('period')
+        self.k_default = stiffness_matrix(g('stiffness_default'))
+        self.k_max = (g('stiffness_max_translational'), g('stiffness_max_rotational'))
+        self.posture = g('nullspace_posture')
+        self.law = HybridForceImpedanceLaw(
+            n_joints=n, selection=selection_matrix(selection), stiffness=self.k_default,
+            damping_ratio=g('damping_ratio'), force_damping=self._vec6('force_damping'),
+            force_kp=self._vec6('force_feedback.kp'), force_ki=self._vec6('force_feedback.ki'),
+            force_integral_limit=self._vec6('force_feedback.integral_limit'),
+            force_contact_threshold=self._vec6('force_feedback.contact_threshold'),
+            force_filter_cutoff=g('force_feedback.filter_cutoff'),
+            nullspace_stiffness=g('nullspace_stiffness'),
+            nullspace_damping=g('nullspace_damping'),
+            q_nullspace=self._home_posture(), torque_limits=limits,
+            torque_rate_limit=g('torque_rate_limit'),
+            coriolis_compensation=g('coriolis_compensation'),
+            tank_initial=g('energy_tank.initial'), tank_max=g('energy_tank.max'),
+            tank_min=g('energy_tank.min'), regularization=g('inertia_regularization'))
+        self.timeout = g('watchdog_timeout')
+        ip = dict(min_period=g('interpolation.min_period'),
+                  max_period=g('interpolation.max_period'),
+                  initial_period=g('interpolation.initial_period'))
+        self.ref_pos = VectorInterpolator((3,), **ip)
+        self.ref_quat = QuaternionInterpolator(**ip)
+        self.ref_wrench = VectorInterpolator((6,), **ip)
+        self.ref_k = VectorInterpolator((6, 6), **ip)
+        self.ref_wrench.reset(np.zeros(6))
+        self.ref_k.reset(self.k_default)
+        # -- state --------------------------------------------------------------------
+        self.t_now = None            # controller clock [s] (latest joint-state stamp)
+        self.t_pose = None           # arrival of the latest pose setpoint
+        self.t_wrench = None
+        self.pose_active = False
+        self.wrench_active = False
+        self.started = False
+        self.q = np.zeros(n)
+        self.dq = np.zeros(n)
+        self.wrench_meas = np.zeros(6)
+        self._idx = None
+        self._names = None
+        self.counts = {'rejected_pose': 0, 'rejected_wrench': 0, 'rejected_stiffness': 0,
+                       'rejected_ft': 0, 'rejected_joint_state': 0, 'watchdog_trips': 0,
+                       'wrench_timeouts': 0, 'saturated_ticks': 0, 'nonfinite_ticks': 0,
+                       'tank_scaled_ticks': 0, 'setpoints_pose': 0}
+        self.stats = TickStats(g('stats_capacity'), self.dt_nominal)
+        self._t_start_wall = time.monotonic()
+        # -- ROS I/O ------------------------------------------------------------------
+        self.cmd_msg = Float64MultiArray()
+        self.cmd_msg.data = [0.0] * n
+        self.pub_cmd = self.create_publisher(Float64MultiArray, 'franka/effort_command',
+                                             qos.COMMAND)
+        self.pub_stats = self.create_publisher(String, 'lfd/controller/stats', qos.LATCHED)
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos.STATE)
+        self.create_subscription(WrenchStamped, 'ft_sensor/wrench', self.on_ft, qos.STATE)
+        self.create_subscription(PoseStamped, 'lfd/desired_pose', self.on_desired_pose,
+                                 qos.SETPOINT)
+        self.create_subscription(WrenchStamped, 'lfd/desired_wrench', self.on_desired_wrench,
+                                 qos.SETPOINT)
+        self.create_subscription(Float64MultiArray, 'lfd/stiffness', self.on_stiffness,
+                                 qos.SETPOINT)
+        self.create_timer(g('stats_period'), self.report)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f'controller: tool={self.tool} task={task or "-"} S={self.law.s.tolist()} '
+            f'force kp={self.law.force_pi.kp.tolist()} ki={self.law.force_pi.ki.tolist()} '
+            f'watchdog={self.timeout}s')
+
+    # -- parameters ---------------------------------------------------------------------
+    def _p(self, name):
+        return self.p[name]
+
+    def _vec6(self, name):
+        v = np.asarray(self._p(name), float)
+        if v.size != 6 or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f'controller: parameter {name} needs 6 non-negative values')
+        return v
+
+    def _home_posture(self):
+        if self.posture == 'home':
+            return np.asarray(self.rm.home_q(self.task or 'drawing'), float)
+        if self.posture != 'initial':
+            raise ValueError("controller: nullspace_posture must be 'initial' or 'home'")
+        return np.zeros(len(self.joint_names))   # replaced at the first joint state
+
+    def _on_set_parameters(self, params):
+        for p in params:
+            if p.name not in RUNTIME_PARAMS:
+                return SetParametersResult(successful=False, reason=(
+                    f'{p.name} is read at start-up; runtime changes: {", ".join(RUNTIME_PARAMS)}'))
+            try:
+                if p.name == 'selection':
+                    self.law.set_selection(p.value)
+                elif p.name in ('force_feedback.kp', 'force_feedback.ki'):
+                    v = np.asarray(p.value, float)
+                    if v.size != 6 or not np.all(np.isfinite(v)) or np.any(v < 0):
+                        raise ValueError('needs 6 non-negative values')
+                    pi = self.law.force_pi
+                    (pi.kp if p.name.endswith('kp') else pi.ki)[:] = v
+                    pi.reset()
+                elif p.name == 'watchdog_timeout':
+                    self.timeout = float(p.value)
+                self.p[p.name] = p.value
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
+        return SetParametersResult(successful=True)
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _reject(self, key, exc):
+        self.counts[key] += 1
+        self.get_logger().warn(f'{key.replace("_", " ")}: {exc}', throttle_duration_sec=1.0)
+
+    @staticmethod
+    def _check_frame(msg):
+        fid = msg.header.frame_id
+        if fid not in ('', 'base'):
+            raise ValueError(f"frame_id {fid!r}, expected 'base'")
+
+    def on_desired_pose(self, msg):
+        if self.t_now is None:
+            return                              # no robot state yet: nothing to refer to
+        try:
+            self._check_frame(msg)
+            pos, quat = pose_from_msg(msg)
+        except ValueError as exc:
+            self._reject('rejected_pose', exc)
+            return
+        t = self.t_now
+        self.ref_pos.push(t, pos)
+        self.ref_quat.push(t, quat)
+        self.t_pose = t
+        self.counts['setpoints_pose'] += 1
+        if not self.pose_active:
+            self.pose_active = True
+            self.get_logger().info('setpoints active')
+
+    def on_desired_wrench(self, msg):
+        if self.t_now is None:
+            return
+        try:
+            self._check_frame(msg)
+            w = wrench_from_msg(msg)
+        except ValueError as exc:
+            self._reject('rejected_wrench', exc)
+            return
+        self.ref_wrench.push(self.t_now, w)
+        self.t_wrench = self.t_now
+        self.wrench_active = True
+
+    def on_stiffness(self, msg):
+        if self.t_now is None:
+            return
+        try:
+            k = stiffness_matrix(float_array_from_msg(msg, (6, 36)), *self.k_max)
+        except ValueError as exc:
+            self._reject('rejected_stiffness', exc)
+            return
+        self.ref_k.push(self.t_now, k)
+
+    def on_ft(self, msg):
+        try:
+            self.wrench_meas[:] = wrench_from_msg(msg)
+        except ValueError as exc:
+            self._reject('rejected_ft', exc)
+
+    # -- the 1 kHz tick ---------------------------------------------------------------
+    def _read_joints(self, msg):
+        names = msg.name
+        if names != self._names:
+            try:
+                idx = [names.index(j) for j in self.joint_names]
+            except ValueError as exc:
+                raise ValueError(f'joint_states: missing joint ({exc})') from None
+            self._idx = np.asarray(idx)
+            self._names = list(names)
+        pos, vel = msg.position, msg.velocity
+        if len(pos) != len(names) or len(vel) != len(names):
+            raise ValueError('joint_states: position/velocity length differs from name')
+        self.q[:] = np.frombuffer(pos, dtype=float)[self._idx] if hasattr(pos, 'typecode') \
+            else np.asarray(pos, float)[self._idx]
+        self.dq[:] = np.frombuffer(vel, dtype=float)[self._idx] if hasattr(vel, 'typecode') \
+            else np.asarray(vel, float)[self._idx]
+        if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.dq))):
+            raise ValueError('joint_states: non-finite value')
+
+    def on_joint_state(self, msg):
+        t0 = time.perf_counter()
+        try:
+            self._read_joints(msg)
+        except ValueError as exc:
+            self._reject('rejected_joint_state', exc)
+            self._publish(self.law.tau_prev, t0)      # keep the loop going, hold torque
+            return
+        t = stamp_to_sec(msg.header.stamp)
+        if t <= 0.0:
+            t = time.monotonic()
+        dt = self.dt_nominal if self.t_now is None else t - self.t_now
+        dt = min(max(dt, 0.2 * self.dt_nominal), 5.0 * self.dt_nominal)
+        self.t_now = t
+        m = self.model
+        m.update(self.q, self.dq)
+        if not self.started:
+            self._start(m)
+        # watchdog
+        if self.pose_active and t - self.t_pose > self.timeout:
+            self._hold(m, f'setpoints stale for {t - self.t_pose:.3f} s > {self.timeout} s')
+        if self.wrench_active and t - self.t_wrench > self.timeout:
+            self.wrench_active = False
+            self.ref_wrench.reset(np.zeros(6))
+            self.counts['wrench_timeouts'] += 1
+        law = self.law
+        tau = law.compute(self.q, self.dq, m.jacobian, m.mass_matrix, m.nonlinear, m.gravity,
+                          m.tcp_position, m.tcp_quaternion, self.ref_pos.sample(t),
+                          self.ref_quat.sample(t), self.ref_wrench.sample(t),
+                          self.ref_k.sample(t), self.wrench_meas, dt)
+        last = law.last
+        if last.saturated:
+            self.counts['saturated_ticks'] += 1
+        if last.nonfinite:
+            self.counts['nonfinite_ticks'] += 1
+            self.get_logger().error('non-finite torque: fell back to gravity compensation',
+                                    throttle_duration_sec=1.0)
+        if last.tank_fraction < 1.0:
+            self.counts['tank_scaled_ticks'] += 1
+        self._publish(tau, t0)
+
+    def _publish(self, tau, t0):
+        self.cmd_msg.data = tau
+        self.pub_cmd.publish(self.cmd_msg)
+        t1 = time.perf_counter()
+        self.stats.add(t1 - t0, t1)
+
+    def _start(self, m):
+        """First joint state: hold the measured pose, start the rate limiter at gravity."""
+        self.started = True
+        self.ref_pos.reset(m.tcp_position)
+        self.ref_quat.reset(m.tcp_quaternion)
+        if self.posture == 'initial':
+            self.law.q_null[:] = self.q
+        self.law.reset(tau_init=m.gravity)
+        self.get_logger().info(f'first joint state: holding pose {np.round(m.tcp_position, 4)}')
+
+    def _hold(self, m, why):
+        self.pose_active = False
+        self.counts['watchdog_trips'] += 1
+        self.ref_pos.reset(m.tcp_position)
+        self.ref_quat.reset(m.tcp_quaternion)
+        self.ref_wrench.reset(np.zeros(6))
+        self.wrench_active = False
+        self.law.force_pi.reset()
+        self.get_logger().warn(f'watchdog: {why}; holding the measured pose '
+                               f'{np.round(m.tcp_position, 4).tolist()}')
+
+    # -- statistics ---------------------------------------------------------------------
+    def stats_dict(self, since_mark=False):
+        d = {'node': self.get_name(), 'wall_time_s': time.monotonic() - self._t_start_wall,
+             'tank_energy_J': self.law.tank.energy}
+        d.update(self.stats.summary(since_mark))
+        d.update(self.counts)
+        return d
+
+    def report(self, final=False):
+        d = self.stats_dict(since_mark=not final)
+        txt = json.dumps(d)
+        fmt = ' '.join(f'{k}={v:.3f}' if isinstance(v, float) else f'{k}={v}'
+                       for k, v in d.items() if k != 'node')
+        self.get_logger().info(('final stats: ' if final else 'stats: ') + fmt)
+        if final:
+            d_all = self.stats_dict(since_mark=False)
+            txt = json.dumps(d_all)
+            path = self._p('stats_file')
+            if path:
+                with open(path, 'w', encoding='utf-8') as f:
+                    f.write(txt)
+        self.stats.mark()
+        try:
+            self.pub_stats.publish(String(data=txt))
+        except Exception:  # noqa: BLE001 - context may already be shut down at exit
+            pass
+
+
+def main(args=None):
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+    # Own SIGINT/SIGTERM handling: a KeyboardInterrupt raised inside the EventsExecutor's
+    # C++ dispatch aborts the process (pybind11 terminate) before the final statistics
+    # are written. The handler only sets a flag; the loop below checks it every 0.1 s.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    node = None
+    try:
+        node = ControllerNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # EventsExecutor.spin() of the rclpy 7.1 PyPI build never dispatches (timers and
+        # subscriptions stay silent); spin_once() in a loop does, with no measurable cost.
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            try:
+                node.report(final=True)
+            except Exception as exc:  # noqa: BLE001 - never lose the shutdown
+                print(f'controller: final report failed: {exc}')
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
