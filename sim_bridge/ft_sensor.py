@@ -110,34 +110,58 @@ class FTSensor:
         self.raw_torque = np.zeros(3)   # about the site, base axes [Nm]
         self.wrench = np.zeros(6)       # last reported wrench (noise, bias included)
         self.wrench_true = np.zeros(6)  # same without noise and bias
+        self._force, self._tmp, self._c = np.zeros(3), np.zeros(3), np.zeros(3)
+        self._ia, self._iw, self._local = np.zeros(3), np.zeros(3), np.zeros(3)
 
     def read(self):
-        """Update and return :attr:`wrench` (6,) [N, Nm]: tool on environment, TCP, base axes."""
+        """Update and return :attr:`wrench` (6,) [N, Nm]: tool on environment, TCP, base axes.
+
+        The same formula as :func:`contact_wrench_at_tcp`, written with MuJoCo's 3-vector
+        routines into preallocated buffers (this runs once per physics step).
+        """
         m, d = self.model, self.data
-        rot = d.site_xmat[self.site_id].reshape(3, 3)
-        self.raw_force[:] = rot @ d.sensordata[self._slice_f]
-        self.raw_torque[:] = rot @ d.sensordata[self._slice_t]
+        mat = d.site_xmat[self.site_id]
+        f_p, tau_p, force, tmp, c = (self.raw_force, self.raw_torque, self._force, self._tmp,
+                                     self._c)
+        mujoco.mju_mulMatVec3(f_p, mat, d.sensordata[self._slice_f])
+        mujoco.mju_mulMatVec3(tau_p, mat, d.sensordata[self._slice_t])
         p_com = d.xipos[self.tool_id]
+        w = self.wrench_true
         if self.inertia_compensation:
-            mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, self.tool_id,
-                                         self._acc, 0)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self.tool_id,
-                                     self._vel, 0)
-            r_i = d.ximat[self.tool_id].reshape(3, 3)
-            inertia_world = (r_i * self.inertia_diag) @ r_i.T
-            contact_wrench_at_tcp(self.raw_force, self.raw_torque, d.site_xpos[self.site_id],
-                                  p_com, d.site_xpos[self.tcp_site_id], self.mass,
-                                  self._acc[3:], inertia_world, self._vel[:3], self._acc[:3],
-                                  out=self.wrench_true)
+            acc, vel = self._acc, self._vel
+            mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, self.tool_id, acc, 0)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self.tool_id, vel, 0)
+            mujoco.mju_scl3(force, acc[3:], -self.mass)
         else:
-            contact_wrench_at_tcp(self.raw_force, self.raw_torque, d.site_xpos[self.site_id],
-                                  p_com, d.site_xpos[self.tcp_site_id], self.mass,
-                                  -self.gravity, out=self.wrench_true)
-        w = self.wrench
-        w[:] = self.wrench_true + self.bias
+            mujoco.mju_scl3(force, self.gravity, self.mass)
+        mujoco.mju_addTo3(force, f_p)
+        w[:3] = force
+        mujoco.mju_sub3(tmp, d.site_xpos[self.site_id], p_com)
+        mujoco.mju_cross(c, tmp, f_p)
+        mujoco.mju_add3(tmp, tau_p, c)
+        w[3:] = tmp
+        mujoco.mju_sub3(tmp, p_com, d.site_xpos[self.tcp_site_id])
+        mujoco.mju_cross(c, tmp, force)
+        w[3:] += c
+        if self.inertia_compensation:
+            # I_c alpha + omega x I_c omega, with I_c = R diag(I) R^T (R = ximat)
+            rot = d.ximat[self.tool_id]
+            i_alpha, i_omega, local = self._ia, self._iw, self._local
+            mujoco.mju_mulMatTVec3(local, rot, acc[:3])
+            local *= self.inertia_diag
+            mujoco.mju_mulMatVec3(i_alpha, rot, local)
+            mujoco.mju_mulMatTVec3(local, rot, vel[:3])
+            local *= self.inertia_diag
+            mujoco.mju_mulMatVec3(i_omega, rot, local)
+            mujoco.mju_cross(c, vel[:3], i_omega)
+            w[3:] -= i_alpha
+            w[3:] -= c
+        out = self.wrench
+        out[:] = w
+        out += self.bias
         sf, st = self.noise_std
         if sf > 0.0 or st > 0.0:
             noise = self.rng.standard_normal(6)
-            w[:3] += sf * noise[:3]
-            w[3:] += st * noise[3:]
-        return w
+            out[:3] += sf * noise[:3]
+            out[3:] += st * noise[3:]
+        return out

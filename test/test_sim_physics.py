@@ -234,6 +234,27 @@ def test_same_seed_same_run():
     assert np.array_equal(runs[0], runs[1])
 
 
+def test_fast_sensor_path_equals_the_reference_formula():
+    sim = Simulation('watering', ft_noise=(0.0, 0.0))
+    rng = np.random.default_rng(8)
+    tool = sim.model.body('tool').id
+    acc, vel = np.zeros(6), np.zeros(6)
+    for _ in range(30):
+        sim.step(rng.normal(scale=4.0, size=7))
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    w = sim.sensor.read().copy()
+    mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, tool, acc, 0)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, tool, vel, 0)
+    rot = d.site_xmat[sim.sensor.site_id].reshape(3, 3)
+    r_i = d.ximat[tool].reshape(3, 3)
+    ref = contact_wrench_at_tcp(rot @ d.sensordata[:3], rot @ d.sensordata[3:6],
+                                d.site_xpos[sim.sensor.site_id], d.xipos[tool],
+                                d.site_xpos[sim.tcp_site_id], m.body_mass[tool], acc[3:],
+                                (r_i * m.body_inertia[tool]) @ r_i.T, vel[:3], acc[:3])
+    assert np.allclose(w, ref, atol=1e-12)
+
+
 def test_contact_wrench_formula_static_cases():
     """The Newton-Euler formula on a hand-made case: resting tool, no contact -> 0."""
     mass, com, site, tcp = 0.7, np.array([0.1, 0.0, 0.3]), np.array([0.0, 0.0, 0.4]), \

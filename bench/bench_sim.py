@@ -1,0 +1,169 @@
+"""Speed of the simulation: physics alone, and the lockstep loop across processes.
+
+Prints, each with its ratio to 1 kHz real time:
+
+1. ``sim alone``: ``Simulation.step`` in-process (MuJoCo + F/T sensor), whiteboard scene.
+2. ``ping-pong``: a bare cross-process round trip (Float64MultiArray both ways, two
+   EventsExecutor processes) — the ceiling any lockstep loop can reach on this machine
+   right now (it is measured in the same run, so a loaded machine shows up here too).
+3. ``lockstep``: the real ``lfd_sim`` process in ``mode:=lockstep`` driven by a minimal
+   torque-echo node in another process (it answers each /joint_states with a zero
+   command), with the default publications (clock, wrench, ee_pose, joint_states).
+   Also with only joint_states published, to show the cost of the other three.
+
+Target (issue 3): lockstep >= 2 kHz. Run: ``python bench/bench_sim.py [--seconds 5]``.
+"""
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from lfd_ros.launch import ProcessGroup, wait_until
+
+ECHO = r'''
+import sys, time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from lfd_ros import qos
+rclpy.init()
+node = rclpy.create_node('torque_echo')
+pub = node.create_publisher(Float64MultiArray, 'franka/effort_command', qos.COMMAND)
+cmd = Float64MultiArray(data=[0.0] * 7)
+stamps = []
+def on_state(msg):
+    stamps.append(time.monotonic())
+    pub.publish(cmd)
+node.create_subscription(JointState, 'joint_states', on_state, qos.STATE)
+ex = EventsExecutor()
+ex.add_node(node)
+seconds, warmup = float(sys.argv[1]), 1.0
+t_end = None
+while rclpy.ok():
+    ex.spin_once(timeout_sec=0.05)
+    if stamps and t_end is None:
+        t_end = stamps[0] + warmup + seconds
+    if t_end is not None and time.monotonic() > t_end:
+        break
+s = [t for t in stamps if t >= stamps[0] + warmup]
+print('RATE', (len(s) - 1) / (s[-1] - s[0]) if len(s) > 1 else 0.0, flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+PING = r'''
+import sys, time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from std_msgs.msg import Float64MultiArray
+from lfd_ros import qos
+role, seconds = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('ping_' + role)
+out_topic, in_topic = ('ping', 'pong') if role == 'ping' else ('pong', 'ping')
+pub = node.create_publisher(Float64MultiArray, out_topic, qos.COMMAND)
+msg = Float64MultiArray(data=[0.0] * 7)
+stamps = []
+def on_msg(m):
+    stamps.append(time.monotonic())
+    pub.publish(msg)
+node.create_subscription(Float64MultiArray, in_topic, on_msg, qos.STATE)
+ex = EventsExecutor()
+ex.add_node(node)
+t_start = time.monotonic()
+while rclpy.ok() and time.monotonic() - t_start < seconds + 4.0:
+    ex.spin_once(timeout_sec=0.05)
+    if role == 'ping' and not stamps and pub.get_subscription_count() > 0:
+        pub.publish(msg)      # serve until the first pong comes back
+        time.sleep(0.01)
+    if role == 'ping' and stamps and time.monotonic() - stamps[0] > seconds + 1.0:
+        break
+if role == 'ping':
+    s = [t for t in stamps if t >= stamps[0] + 1.0]
+    print('RATE', (len(s) - 1) / (s[-1] - s[0]) if len(s) > 1 else 0.0, flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def bench_sim_alone(seconds):
+    from sim_bridge.simulation import Simulation
+    sim = Simulation('whiteboard')
+    tau = np.zeros(7)
+    for _ in range(200):
+        sim.step(tau)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(500):
+            sim.step(tau)
+        n += 500
+    return n / (time.perf_counter() - t0)
+
+
+def _python(code, args, env):
+    return subprocess.Popen([sys.executable, '-c', code] + [str(a) for a in args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _rate(proc, timeout):
+    out, _ = proc.communicate(timeout=timeout)
+    for line in out.splitlines():
+        if line.startswith('RATE'):
+            return float(line.split()[1])
+    raise RuntimeError(f'no rate from the benchmark process:\n{out}')
+
+
+def bench_ping_pong(seconds):
+    with ProcessGroup() as group:
+        pong = _python(PING, ['pong', seconds], group.env)
+        ping = _python(PING, ['ping', seconds], group.env)
+        try:
+            return _rate(ping, seconds + 60)
+        finally:
+            for p in (pong, ping):
+                p.kill()
+                p.wait()
+
+
+def bench_lockstep(seconds, params):
+    with ProcessGroup() as group:
+        sim = group.start('lfd_sim', params=dict({'mode': 'lockstep', 'scene': 'whiteboard',
+                                                 'stats_period': 10.0}, **params))
+        if not wait_until(lambda: 'lfd_sim: scene' in sim.log_text() or not sim.alive(), 60):
+            raise RuntimeError('lfd_sim did not start:\n' + sim.log_text())
+        echo = _python(ECHO, [seconds], group.env)
+        try:
+            return _rate(echo, seconds + 60)
+        finally:
+            echo.kill()
+            echo.wait()
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=5.0, help='measurement window [s]')
+    args = parser.parse_args(argv)
+    os.environ.setdefault('PYTHONUNBUFFERED', '1')
+    load = os.getloadavg()[0]
+    print(f'machine: {os.cpu_count()} cores, load average {load:.2f} at start')
+    rows = [('sim alone (Simulation.step)', bench_sim_alone(args.seconds)),
+            ('ping-pong round trip (baseline)', bench_ping_pong(args.seconds)),
+            ('lockstep lfd_sim + echo, all topics', bench_lockstep(args.seconds, {})),
+            ('lockstep lfd_sim + echo, joint_states only',
+             bench_lockstep(args.seconds, {'wrench_rate': 0.0, 'ee_pose_rate': 0.0,
+                                           'publish_clock': False}))]
+    print(f'{"":44s} {"steps/s":>10s} {"x 1 kHz":>8s} {"/ ping-pong":>11s}')
+    ping = rows[1][1]
+    for name, rate in rows:
+        print(f'{name:44s} {rate:10.0f} {rate / 1000.0:8.2f} {rate / ping:11.2f}')
+    lockstep = rows[2][1]
+    print(f'target lockstep >= 2 kHz: {"met" if lockstep >= 2000 else "NOT met"} '
+          f'({lockstep / 1000:.2f} kHz); load average now {os.getloadavg()[0]:.2f}')
+
+
+if __name__ == '__main__':
+    main()

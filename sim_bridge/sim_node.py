@@ -1,0 +1,438 @@
+"""lfd_sim: the simulated Franka + F/T sensor as a ROS 2 node (stands in for franka_ros2 + Bota).
+
+Topics (relative names, remappable)
+-----------------------------------
+Subscribes
+    ``franka/effort_command`` (std_msgs/Float64MultiArray, 7 joint torques [Nm] in
+    ``robot_model.JOINT_NAMES`` order; wrong length / non-finite: rejected, logged,
+    counted; torques clipped at the limits), ``sim/hand_wrench``
+    (geometry_msgs/WrenchStamped, teach mode only: the teacher's hand wrench [N, Nm] at
+    the TCP point in ``base`` axes, acting on ``panda_link7`` above the F/T sensor).
+Publishes
+    ``joint_states`` (sensor_msgs/JointState: position, velocity, effort = all motor
+    torque applied, by joint name), ``franka/ee_pose`` (geometry_msgs/PoseStamped, TCP in
+    ``frame_id``, quaternion kept in one hemisphere from sample to sample),
+    ``ft_sensor/wrench`` (geometry_msgs/WrenchStamped: wrench the tool exerts on the
+    environment at the TCP, axes of ``frame_id`` = Psi_F), ``/clock`` (simulated time,
+    when ``publish_clock``), ``sim/stats`` (std_msgs/String, JSON counters).
+Services
+    ``sim/reset`` (std_srvs/Trigger: back to the initial configuration at rest; the
+    simulated time keeps running), ``sim/render`` (std_srvs/Trigger: PNG of the scene
+    from ``camera`` to ``render_path``; the message is the path or the reason it failed).
+
+Timing
+------
+``realtime``: a loop thread steps the physics at 1/timestep on the wall clock (absolute
+deadlines), zero-order hold of the latest command. A command older than
+``command_timeout`` (or none yet) engages the *hold* (gravity compensation + joint
+spring-damper at the configuration where it started), like the arm's reflex; it is
+logged, counted (``stale_events``) and released by the next fresh command.
+
+``lockstep``: the physics advances one step per valid command received, and the state
+of the new step is published right away: command k, computed by the controller from the
+state it received, moves the simulation from step k to k+1. The command carries no
+stamp; pairing is by order (the controller must answer each ``joint_states`` message with
+exactly one command). If no valid command arrives within ``lockstep_timeout`` of wall
+time (a best-effort state message lost, a controller starting late), the current state
+is re-published (``republished``). Stamps are simulated time, so a lockstep run is
+deterministic for a seed. In teach mode the trigger is ``sim/hand_wrench`` instead
+(one step per hand wrench; commands are added as a zero-order hold).
+
+Within one step all messages carry the same stamp and go out in the order /clock,
+wrench, ee_pose, joint_states (the last one is the "tick" a controller reacts to). The
+wrench is the sensor reading of the step that led to this state (1 ms older).
+"""
+import json
+import threading
+import time
+
+import mujoco
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from lfd_ros import qos
+from lfd_ros.params import default_params
+from lfd_ros.robot_model import JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS
+from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+                                     fill_pose_msg, fill_wrench_msg, float_array_from_msg,
+                                     wrench_from_msg)
+from sim_bridge import scenes
+from sim_bridge.simulation import Simulation
+
+__all__ = ['SimNode', 'PARAMS', 'main']
+
+NS = 1_000_000_000
+
+PARAMS = {
+    'scene': ParamSpec('scene: empty, whiteboard or watering', choices=scenes.SCENES),
+    'tool': ParamSpec("tool on the flange; '' = the scene's (scenes.SCENE_TOOLS)",
+                      choices=('',) + tuple(TOOLS)),
+    'mode': ParamSpec('realtime (wall-clock 1 kHz) or lockstep (one step per command)',
+                      choices=('realtime', 'lockstep')),
+    'initial_q': ParamSpec('initial joint angles, 7 values [rad]; [] = HOME_Q[scene]',
+                           kind='double_array'),
+    'timestep': ParamSpec('physics time step [s]', 1e-4, 0.01),
+    'joint_damping_scale': ParamSpec('scale of the joint viscous damping [-]', 0.0, 100.0),
+    'joint_friction_scale': ParamSpec('scale of the joint Coulomb friction [-]', 0.0, 100.0),
+    'ft_noise_force': ParamSpec('F/T force noise std [N]', 0.0, 10.0),
+    'ft_noise_torque': ParamSpec('F/T torque noise std [Nm]', 0.0, 1.0),
+    'ft_bias': ParamSpec('F/T bias, 6 values [N, Nm]', kind='double_array'),
+    'ft_inertia_compensation': ParamSpec('remove the tool inertial wrench (else gravity only)'),
+    'joint_position_noise': ParamSpec('published joint angle noise std [rad]', 0.0, 0.1),
+    'joint_velocity_noise': ParamSpec('published joint velocity noise std [rad/s]', 0.0, 1.0),
+    'seed': ParamSpec('noise seed [-]', 0, 2 ** 31 - 1),
+    'joint_states_rate': ParamSpec('joint_states rate [Hz], 0 = off', 0.0, 10000.0),
+    'ee_pose_rate': ParamSpec('franka/ee_pose rate [Hz], 0 = off', 0.0, 10000.0),
+    'wrench_rate': ParamSpec('ft_sensor/wrench rate [Hz], 0 = off', 0.0, 10000.0),
+    'clock_rate': ParamSpec('/clock rate [Hz] when publish_clock', 0.0, 10000.0),
+    'publish_clock': ParamSpec('publish /clock and stamp with simulated time (else wall time)'),
+    'command_timeout': ParamSpec('realtime: command age that engages the hold [s]', 1e-4, 10.0),
+    'lockstep_timeout': ParamSpec('lockstep: wall time before the state is re-published [s]',
+                                  1e-3, 10.0),
+    'teach_mode': ParamSpec('gravity compensation + sim/hand_wrench input (run-time settable)'),
+    'hand_wrench_timeout': ParamSpec('realtime teach: hand wrench age that zeroes it [s]',
+                                     1e-3, 10.0),
+    'frame_id': ParamSpec('frame of ee_pose and of the wrench axes'),
+    'stats_period': ParamSpec('period of sim/stats and the log line [s]', 0.05, 3600.0),
+    'camera': ParamSpec('sim/render camera name (mujoco_model.CAMERAS)'),
+    'render_width': ParamSpec('sim/render width [px]', 16, 1920),
+    'render_height': ParamSpec('sim/render height [px]', 16, 1080),
+    'render_path': ParamSpec('PNG file written by sim/render'),
+    'hold_stiffness': ParamSpec('hold joint stiffness, 7 values [Nm/rad]', kind='double_array'),
+    'hold_damping': ParamSpec('hold joint damping, 7 values [Nm s/rad]', kind='double_array'),
+}
+_RUNTIME = {'teach_mode'}
+
+
+def _fill_stamp_ns(stamp, t_ns):
+    stamp.sec = t_ns // NS
+    stamp.nanosec = t_ns % NS
+
+
+def _vector(values, n, name):
+    v = np.asarray(values, dtype=float)
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ValueError(f'parameter {name}: expected {n} finite values, got {list(values)}')
+    return v
+
+
+class SimNode(Node):
+    """MuJoCo simulation node; see the module docstring for its interface."""
+
+    def __init__(self, **kwargs):
+        super().__init__('lfd_sim', **kwargs)
+        p = declare_parameters(self, PARAMS, default_params('lfd_sim', 'sim'))
+        self.p = p
+        scene = p['scene']
+        q0 = None
+        if p['initial_q']:
+            q0 = _vector(p['initial_q'], 7, 'initial_q')
+            if np.any(q0 < Q_LOWER) or np.any(q0 > Q_UPPER):
+                raise ValueError(f'parameter initial_q: outside the joint limits: {q0}')
+        self.sim = Simulation(
+            scene, p['tool'] or None, q0=q0, timestep=p['timestep'],
+            damping_scale=p['joint_damping_scale'], friction_scale=p['joint_friction_scale'],
+            ft_noise=(p['ft_noise_force'], p['ft_noise_torque']),
+            ft_bias=_vector(p['ft_bias'], 6, 'ft_bias'),
+            ft_inertia_compensation=p['ft_inertia_compensation'], seed=p['seed'],
+            hold_stiffness=_vector(p['hold_stiffness'], 7, 'hold_stiffness'),
+            hold_damping=_vector(p['hold_damping'], 7, 'hold_damping'))
+        self.sim.set_teach_mode(p['teach_mode'])
+        self.lockstep = p['mode'] == 'lockstep'
+        self.dt = float(p['timestep'])
+        self.dt_ns = int(round(self.dt * NS))
+        rate = 1.0 / self.dt
+        self.div = {k: (max(1, int(round(rate / p[k + '_rate']))) if p[k + '_rate'] > 0 else 0)
+                    for k in ('joint_states', 'ee_pose', 'wrench', 'clock')}
+        if not p['publish_clock']:
+            self.div['clock'] = 0
+        self.sim_time_stamps = bool(p['publish_clock'])
+        self.noise_rng = np.random.default_rng(p['seed'] + 1)
+        self.lock = threading.RLock()
+        self.step_count = 0
+        self.counters = {'rejected_commands': 0, 'rejected_hand_wrenches': 0,
+                         'stale_events': 0, 'republished': 0, 'overruns': 0}
+        # latest inputs (zero-order hold) and their wall-clock arrival [ns, monotonic]
+        self.command = np.zeros(7)
+        self.command_time = None
+        self.hand_time = None
+        self._quat_prev = np.array([1.0, 0.0, 0.0, 0.0])
+        self._quat = np.zeros(4)
+        self._last_publish_wall = time.monotonic()
+        self._stats_prev = (time.monotonic(), 0)
+        self._renderer = None
+        self._render_data = None
+        self._make_messages()
+        self._make_interfaces()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._stop = threading.Event()
+        self._thread = None
+        self._publish_state()
+        if self.lockstep:
+            period = 0.5 * p['lockstep_timeout']
+            self.create_timer(period, self._lockstep_watchdog)
+        else:
+            self._thread = threading.Thread(target=self._realtime_loop, name='lfd_sim_loop',
+                                            daemon=True)
+            self._thread.start()
+        self.get_logger().info(
+            f"lfd_sim: scene={scene} tool={self.sim.tool} mode={p['mode']} "
+            f"dt={self.dt * 1e3:g} ms teach_mode={self.sim.teach_mode} "
+            f"clock={'sim' if self.sim_time_stamps else 'wall'}")
+
+    # -- set-up ------------------------------------------------------------------
+    def _make_messages(self):
+        fid = self.p['frame_id']
+        self.msg_js = JointState()
+        self.msg_js.name = list(JOINT_NAMES)
+        self.msg_pose = PoseStamped()
+        self.msg_pose.header.frame_id = fid
+        self.msg_wrench = WrenchStamped()
+        self.msg_wrench.header.frame_id = fid
+        self.msg_clock = Clock()
+        self._q_buf, self._dq_buf = np.zeros(7), np.zeros(7)
+
+    def _make_interfaces(self):
+        self.pub_js = self.create_publisher(JointState, 'joint_states', qos.STATE)
+        self.pub_pose = self.create_publisher(PoseStamped, 'franka/ee_pose', qos.STATE)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'ft_sensor/wrench', qos.STATE)
+        self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK)
+        self.pub_stats = self.create_publisher(String, 'sim/stats', qos.LATCHED)
+        self.create_subscription(Float64MultiArray, 'franka/effort_command', self._on_command,
+                                 qos.COMMAND)
+        self.create_subscription(WrenchStamped, 'sim/hand_wrench', self._on_hand_wrench,
+                                 qos.INPUT)
+        self.create_service(Trigger, 'sim/reset', self._on_reset)
+        self.create_service(Trigger, 'sim/render', self._on_render)
+        self.create_timer(self.p['stats_period'], self._publish_stats)
+
+    def _on_set_parameters(self, params):
+        for param in params:
+            if param.name not in _RUNTIME:
+                return SetParametersResult(successful=False, reason=(
+                    f'{param.name} is read at start-up only; restart lfd_sim to change it'))
+        for param in params:
+            if param.name == 'teach_mode':
+                with self.lock:
+                    self.sim.set_teach_mode(bool(param.value))
+                    self.sim.set_hold(False)
+                self.get_logger().info(f'teach_mode = {bool(param.value)}')
+        return SetParametersResult(successful=True)
+
+    # -- inputs ------------------------------------------------------------------
+    def _on_command(self, msg):
+        try:
+            tau = float_array_from_msg(msg, (7,))
+        except (ValueError, TypeError) as exc:
+            self.counters['rejected_commands'] += 1
+            self.get_logger().warn(f'effort_command rejected ({exc}); '
+                                   f"{self.counters['rejected_commands']} so far",
+                                   throttle_duration_sec=1.0)
+            return
+        if self.lockstep and not self.sim.teach_mode:
+            self._advance(tau)
+            return
+        with self.lock:
+            self.command[:] = tau
+            self.command_time = time.monotonic_ns()
+
+    def _on_hand_wrench(self, msg):
+        try:
+            wrench = wrench_from_msg(msg)
+        except (ValueError, TypeError) as exc:
+            self.counters['rejected_hand_wrenches'] += 1
+            self.get_logger().warn(f'hand_wrench rejected ({exc})', throttle_duration_sec=1.0)
+            return
+        if not self.sim.teach_mode:
+            self.get_logger().warn('sim/hand_wrench ignored: teach_mode is off',
+                                   throttle_duration_sec=5.0)
+            return
+        with self.lock:
+            self.sim.set_hand_wrench(wrench)
+            self.hand_time = time.monotonic_ns()
+        if self.lockstep:
+            self._advance(self.command)
+
+    # -- stepping ----------------------------------------------------------------
+    def _advance(self, tau):
+        """One physics step with ``tau`` and the publication of the new state."""
+        with self.lock:
+            self.sim.step(tau)
+            self.step_count += 1
+            self._publish_state()
+
+    def _lockstep_watchdog(self):
+        if time.monotonic() - self._last_publish_wall > self.p['lockstep_timeout']:
+            with self.lock:
+                self.counters['republished'] += 1
+                self._publish_state()
+
+    def _realtime_loop(self):
+        dt_ns = self.dt_ns
+        timeout_ns = int(self.p['command_timeout'] * NS)
+        hand_timeout_ns = int(self.p['hand_wrench_timeout'] * NS)
+        sim = self.sim
+        deadline = time.monotonic_ns()
+        log = self.get_logger()
+        while not self._stop.is_set():
+            now = time.monotonic_ns()
+            with self.lock:
+                fresh = (self.command_time is not None
+                         and now - self.command_time <= timeout_ns)
+                if sim.teach_mode:
+                    if self.hand_time is not None and now - self.hand_time > hand_timeout_ns:
+                        sim.set_hand_wrench(np.zeros(6))
+                    sim.step(self.command if fresh else None)
+                else:
+                    if not fresh and not sim.holding:
+                        sim.set_hold(True)
+                        if self.command_time is not None:
+                            self.counters['stale_events'] += 1
+                            log.warn('effort_command stale (> '
+                                     f"{self.p['command_timeout'] * 1e3:g} ms): holding "
+                                     f"(event {self.counters['stale_events']})")
+                    elif fresh and sim.holding:
+                        sim.set_hold(False)
+                        log.info('effort_command fresh again: hold released')
+                    sim.step(self.command if fresh else None)
+                self.step_count += 1
+                self._publish_state()
+            deadline += dt_ns
+            delay = deadline - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / NS)
+            elif delay < -50_000_000:      # > 50 ms behind: do not try to catch up
+                self.counters['overruns'] += 1
+                deadline = time.monotonic_ns()
+
+    # -- outputs -----------------------------------------------------------------
+    def _publish_state(self):
+        k = self.step_count
+        sim = self.sim
+        if self.sim_time_stamps:
+            t_ns = k * self.dt_ns
+        else:
+            t_ns = self.get_clock().now().nanoseconds
+        div = self.div
+        if div['clock'] and k % div['clock'] == 0:
+            _fill_stamp_ns(self.msg_clock.clock, t_ns)
+            self.pub_clock.publish(self.msg_clock)
+        if div['wrench'] and k % div['wrench'] == 0:
+            msg = self.msg_wrench
+            _fill_stamp_ns(msg.header.stamp, t_ns)
+            fill_wrench_msg(msg, sim.wrench)
+            self.pub_wrench.publish(msg)
+        if div['ee_pose'] and k % div['ee_pose'] == 0:
+            msg = self.msg_pose
+            quat = sim.tcp_quaternion(self._quat)
+            if quat @ self._quat_prev < 0.0:
+                quat *= -1.0
+            self._quat_prev[:] = quat
+            _fill_stamp_ns(msg.header.stamp, t_ns)
+            fill_pose_msg(msg, sim.tcp_position(), quat)
+            self.pub_pose.publish(msg)
+        if div['joint_states'] and k % div['joint_states'] == 0:
+            msg = self.msg_js
+            _fill_stamp_ns(msg.header.stamp, t_ns)
+            q, dq = self._q_buf, self._dq_buf
+            q[:] = sim.q
+            dq[:] = sim.dq
+            if self.p['joint_position_noise'] > 0.0:
+                q += self.p['joint_position_noise'] * self.noise_rng.standard_normal(7)
+            if self.p['joint_velocity_noise'] > 0.0:
+                dq += self.p['joint_velocity_noise'] * self.noise_rng.standard_normal(7)
+            msg.position = q.tolist()
+            msg.velocity = dq.tolist()
+            msg.effort = sim.tau_motor.tolist()
+            self.pub_js.publish(msg)
+        self._last_publish_wall = time.monotonic()
+
+    def stats(self):
+        """Counters and rates as a dict (also published on sim/stats)."""
+        now = time.monotonic()
+        t_prev, k_prev = self._stats_prev
+        rate = (self.step_count - k_prev) / max(now - t_prev, 1e-9)
+        self._stats_prev = (now, self.step_count)
+        return dict(self.counters, steps=self.step_count, sim_time=self.sim.time,
+                    step_rate_hz=round(rate, 1), realtime_factor=round(rate * self.dt, 4),
+                    mode=self.p['mode'], holding=self.sim.holding,
+                    teach_mode=self.sim.teach_mode, clipped_commands=self.sim.n_clipped)
+
+    def _publish_stats(self):
+        s = self.stats()
+        self.pub_stats.publish(String(data=json.dumps(s)))
+        self.get_logger().debug(json.dumps(s))
+
+    # -- services ----------------------------------------------------------------
+    def _on_reset(self, request, response):
+        with self.lock:
+            self.sim.reset()
+            self.command[:] = 0.0
+            self.command_time = None
+            self._publish_state()
+        response.success = True
+        response.message = f'reset to q = {np.round(self.sim.q, 4).tolist()}'
+        return response
+
+    def _on_render(self, request, response):
+        from sim_bridge.render import OffscreenRenderer, RenderingUnavailable, write_png
+        p = self.p
+        try:
+            if self._renderer is None:
+                self._renderer = OffscreenRenderer(self.sim.model, p['render_width'],
+                                                   p['render_height'])
+                self._render_data = mujoco.MjData(self.sim.model)
+            with self.lock:
+                mujoco.mj_copyData(self._render_data, self.sim.model, self.sim.data)
+            image = self._renderer.render(self._render_data, p['camera'])
+            write_png(p['render_path'], image)
+        except (RenderingUnavailable, ValueError, OSError) as exc:
+            response.success = False
+            response.message = str(exc)
+            self.get_logger().error(f'sim/render failed: {exc}')
+            return response
+        response.success = True
+        response.message = p['render_path']
+        return response
+
+    def stop(self):
+        """Stop the realtime loop thread (if any) and free the renderer."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        from rclpy.experimental import EventsExecutor
+        node = create_node_or_exit(SimNode, 'lfd_sim')
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # EventsExecutor.spin() (Jazzy) ignores SIGINT and busy-waits here; a spin_once
+        # loop handles both (measured: same round-trip throughput).
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

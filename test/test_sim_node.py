@@ -1,0 +1,328 @@
+"""Topic-level tests: the real ``lfd_sim`` process, driven by a tiny in-test rclpy client.
+
+The client (private Context, EventsExecutor in a background thread) answers each
+/joint_states message with one torque command computed from it — what a controller
+does in lockstep mode.
+"""
+import json
+import os
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.context import Context
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from lfd_ros import qos
+from lfd_ros.launch import ProcessGroup, pick_domain_id, wait_until
+from lfd_ros.robot_model import HOME_Q, JOINT_NAMES, RobotModel
+from lfd_ros.ros_conversions import fill_wrench_msg, pose_from_msg, stamp_to_sec, \
+    wrench_from_msg
+from sim_bridge import scenes
+
+
+_GROUPS = iter(range(1000))
+
+
+def private_group():
+    """A ProcessGroup on a domain of its own (the module fixture's sim keeps running)."""
+    return ProcessGroup(domain_id=pick_domain_id(os.getpid() + 17 * next(_GROUPS)))
+
+
+class SimClient:
+    """Subscribes to the sim's outputs and (optionally) answers each state with a command."""
+
+    def __init__(self, domain_id, record=False):
+        from rclpy.experimental import EventsExecutor
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id))
+        self.node = rclpy.create_node(f'sim_test_client_{domain_id}', context=self.context)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        n = self.node
+        self.pub_cmd = n.create_publisher(Float64MultiArray, 'franka/effort_command',
+                                          qos.COMMAND)
+        self.pub_hand = n.create_publisher(WrenchStamped, 'sim/hand_wrench', qos.INPUT)
+        # best effort like the publishers, but deep: a test process that is not scheduled
+        # for a few ms (2 shared cores) must not lose samples while counting rates
+        deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+        n.create_subscription(JointState, 'joint_states', self._on_js, deep)
+        n.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, deep)
+        n.create_subscription(WrenchStamped, 'ft_sensor/wrench', self._on_wrench, deep)
+        n.create_subscription(String, 'sim/stats', self._on_stats, qos.LATCHED)
+        self.lock = threading.Lock()
+        self.policy = None          # f(q, dq) -> 7 torques, or ('hand', wrench6)
+        self.record = record
+        self.js, self.poses, self.wrenches, self.stats = [], [], [], None
+        self.n_js = 0
+        self.q = None
+        self.dq = None
+        self._cmd = Float64MultiArray()
+        self._hand = WrenchStamped()
+        self._hand.header.frame_id = 'base'
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_js(self, msg):
+        index = [list(msg.name).index(name) for name in JOINT_NAMES]
+        q = np.asarray(msg.position)[index]
+        dq = np.asarray(msg.velocity)[index]
+        with self.lock:
+            self.q, self.dq = q, dq
+            self.n_js += 1
+            self.js.append((time.monotonic(), stamp_to_sec(msg.header.stamp), q))
+        policy = self.policy
+        if policy is not None:
+            out = policy(q, dq)
+            if isinstance(out, tuple) and out[0] == 'hand':
+                fill_wrench_msg(self._hand, out[1])
+                self.pub_hand.publish(self._hand)
+            else:
+                self._cmd.data = [float(v) for v in out]
+                self.pub_cmd.publish(self._cmd)
+
+    def _on_pose(self, msg):
+        with self.lock:
+            self.poses.append((time.monotonic(), stamp_to_sec(msg.header.stamp),
+                               *pose_from_msg(msg)))
+
+    def _on_wrench(self, msg):
+        with self.lock:
+            self.wrenches.append((time.monotonic(), stamp_to_sec(msg.header.stamp),
+                                  wrench_from_msg(msg)))
+
+    def _on_stats(self, msg):
+        self.stats = json.loads(msg.data)
+
+    def send(self, values):
+        msg = Float64MultiArray()
+        msg.data = [float(v) for v in values]
+        self.pub_cmd.publish(msg)
+
+    def steps(self):
+        with self.lock:
+            return self.n_js
+
+    def run(self, policy, n_steps, timeout=60.0):
+        """Answer states with ``policy`` until ``n_steps`` more states arrived."""
+        start = self.steps()
+        self.policy = policy
+        if self.q is not None:      # kick: answer the state we already have
+            out = policy(self.q, self.dq)
+            if isinstance(out, tuple):
+                fill_wrench_msg(self._hand, out[1])
+                self.pub_hand.publish(self._hand)
+            else:
+                self.send(out)
+        ok = wait_until(lambda: self.steps() - start >= n_steps, timeout, period=0.01)
+        self.policy = None
+        assert ok, f'only {self.steps() - start} of {n_steps} steps within {timeout} s'
+
+    def call(self, service, timeout=20.0):
+        client = self.node.create_client(Trigger, service)
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
+        future = client.call_async(Trigger.Request())
+        assert wait_until(future.done, timeout), f'{service} did not answer'
+        return future.result()
+
+    def wait_stats(self, predicate, timeout=10.0):
+        return wait_until(lambda: self.stats is not None and predicate(self.stats), timeout)
+
+    def close(self):
+        self._stop = True
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def start_sim(group, **params):
+    base = {'stats_period': 0.2}
+    base.update(params)
+    sim = group.start('lfd_sim', params=base)
+    assert wait_until(lambda: 'lfd_sim: scene' in sim.log_text() or not sim.alive(), 90), \
+        sim.log_text()
+    assert sim.alive(), sim.log_text()
+    return sim
+
+
+@pytest.fixture(scope='module')
+def lockstep_empty():
+    with private_group() as group:
+        sim = start_sim(group, mode='lockstep', scene='empty')
+        client = SimClient(group.domain_id)
+        assert wait_until(lambda: client.q is not None, 30), 'no joint_states'
+        yield sim, client
+        client.close()
+
+
+def test_zero_torque_the_arm_falls(lockstep_empty):
+    sim, client = lockstep_empty
+    q0 = client.q.copy()
+    assert np.allclose(q0, HOME_Q['empty'], atol=1e-9)
+    client.run(lambda q, dq: np.zeros(7), 300)
+    rm = RobotModel('none')
+    rm.update(q0, np.zeros(7))
+    g = rm.gravity
+    dq = client.q - q0
+    loaded = np.abs(g) > 2.0
+    assert np.all(np.sign(dq[loaded]) == -np.sign(g[loaded])), (dq, g)
+    assert np.linalg.norm(dq) > 0.05
+    # reset puts it back at rest at the start
+    response = client.call('sim/reset')
+    assert response.success
+    assert wait_until(lambda: np.allclose(client.q, q0, atol=1e-9), 10)
+
+
+def test_gravity_torques_hold_the_arm_still(lockstep_empty):
+    sim, client = lockstep_empty
+    client.call('sim/reset')
+    rm = RobotModel('none')
+
+    def gravity(q, dq):
+        rm.update(q, dq)
+        return rm.nonlinear
+
+    client.run(gravity, 5)
+    with client.lock:
+        n0, (_, t0, p0, _) = len(client.poses), client.poses[-1]
+    client.run(gravity, 2000)
+    time.sleep(0.1)
+    with client.lock:
+        _, t1, p1, _ = client.poses[-1]
+        stamps = np.array([s for _, s, *_ in client.poses[n0:]])
+    assert 2.0 - 1e-9 <= t1 - t0 < 2.5          # (at least) 2 s of simulated time
+    assert np.linalg.norm(p1 - p0) < 1e-3
+    assert np.allclose(stamps * 1e3, np.round(stamps * 1e3), atol=1e-6)   # k * 1 ms
+
+
+def test_malformed_commands_are_counted_and_ignored(lockstep_empty):
+    sim, client = lockstep_empty
+    client.call('sim/reset')
+    time.sleep(0.6)                  # > 2 stats periods: the counters are current
+    before = client.stats['rejected_commands']
+    steps_before = client.stats['steps']
+    # one at a time: COMMAND is KEEP_LAST(1), a burst would be coalesced by DDS
+    for k, bad in enumerate(([math.nan] * 7, [1.0, 2.0, 3.0], [0.0] * 8)):
+        client.send(bad)
+        assert client.wait_stats(lambda s: s['rejected_commands'] == before + k + 1), \
+            client.stats
+    assert client.stats['steps'] == steps_before    # none of them stepped the sim
+    assert sim.alive()
+    client.run(lambda q, dq: np.zeros(7), 10)       # and it still steps
+    assert 'rejected' in sim.log_text()
+
+
+def test_render_service_writes_a_png(lockstep_empty, tmp_path):
+    from sim_bridge.render import rendering_available
+    ok, why = rendering_available()
+    if not ok:
+        pytest.skip(why)
+    sim, client = lockstep_empty
+    response = client.call('sim/render', timeout=60)
+    assert response.success, response.message
+    with open(response.message, 'rb') as f:
+        assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+
+
+def test_push_on_the_board_reads_fx_of_the_push():
+    """J^T F + gravity/Coriolis from the client, F = 10 N along +x into the board."""
+    with private_group() as group:
+        start_sim(group, mode='lockstep', scene='whiteboard', joint_friction_scale=0.0)
+        client = SimClient(group.domain_id)
+        try:
+            assert wait_until(lambda: client.q is not None, 30)
+            rm = RobotModel('pen')
+            force = np.array([10.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+            def push(q, dq):
+                rm.update(q, dq)
+                v = rm.jacobian @ dq
+                return rm.nonlinear + rm.jacobian.T @ (force - np.r_[30.0 * v[:3],
+                                                                     1.0 * v[3:]])
+
+            client.run(push, 1500)
+            n = len(client.wrenches)
+            client.run(push, 200)
+            with client.lock:
+                w = np.array([x for _, _, x in client.wrenches[n:]])
+                p = client.poses[-1][2]
+            assert p[0] == pytest.approx(scenes.BOARD_X, abs=1e-3)
+            assert w[:, 0].mean() == pytest.approx(10.0, rel=0.02)
+            assert np.all(np.abs(w[:, 1:3].mean(axis=0)) < 0.2)
+        finally:
+            client.close()
+
+
+def test_teach_mode_hand_wrench_drives_the_lockstep():
+    with private_group() as group:
+        start_sim(group, mode='lockstep', scene='whiteboard', teach_mode=True,
+                  ft_noise_force=0.0, ft_noise_torque=0.0)
+        client = SimClient(group.domain_id)
+        try:
+            assert wait_until(lambda: client.q is not None, 30)
+            p0 = client.poses[-1][2].copy()
+            client.run(lambda q, dq: ('hand', np.array([0.0, 3.0, 0.0, 0, 0, 0])), 400)
+            time.sleep(0.05)
+            with client.lock:
+                p1 = client.poses[-1][2]
+                w = client.wrenches[-1][2]
+            assert p1[1] - p0[1] > 0.005          # the hand moved the arm along +y
+            assert np.abs(w).max() < 1e-3          # no contact: the sensor reads nothing
+        finally:
+            client.close()
+
+
+def test_realtime_rates_and_stale_command_hold():
+    rates = {'joint_states_rate': 1000.0, 'wrench_rate': 500.0, 'ee_pose_rate': 250.0}
+    with private_group() as group:
+        sim = start_sim(group, mode='realtime', scene='empty', **rates)
+        client = SimClient(group.domain_id)
+        try:
+            assert wait_until(lambda: client.q is not None, 30)
+            # 1) rates, measured by a passive client (no commands: the sim holds itself)
+            time.sleep(0.5)
+            with client.lock:
+                marks = len(client.js), len(client.wrenches), len(client.poses)
+            time.sleep(3.0)
+            with client.lock:
+                streams = (client.js[marks[0]:], client.wrenches[marks[1]:],
+                           client.poses[marks[2]:])
+            for (name, rate), msgs in zip(rates.items(), streams):
+                wall = msgs[-1][0] - msgs[0][0]
+                received = (len(msgs) - 1) / wall
+                published = (msgs[-1][1] - msgs[0][1]) * rate / wall   # from the stamps
+                assert received == pytest.approx(rate, rel=0.05), (name, received)
+                assert published == pytest.approx(rate, rel=0.05), (name, published)
+            assert client.stats['stale_events'] == 0 and client.stats['holding']
+            # 2) a controller sends gravity torques, then dies: the sim holds (reflex)
+            rm = RobotModel('none')
+
+            def gravity(q, dq):
+                rm.update(q, dq)
+                return rm.nonlinear
+
+            client.policy = gravity
+            assert client.wait_stats(lambda s: not s['holding'], 5), client.stats
+            time.sleep(0.5)
+            stale_before = client.stats['stale_events']
+            q_before = client.q.copy()
+            client.policy = None
+            assert client.wait_stats(lambda s: s['holding'] and
+                                     s['stale_events'] >= stale_before + 1, 5), client.stats
+            time.sleep(1.0)
+            assert np.abs(client.q - q_before).max() < 0.01      # held, did not fall
+            assert 'stale' in sim.log_text()
+        finally:
+            client.close()
