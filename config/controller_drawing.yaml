@@ -11,8 +11,8 @@ controller:
     # (F_d / d = 5 N / 60 Ns/m = 8 cm/s) and so the impact force
     force_damping: [60.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     force_feedback:
-      kp: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0]
-      ki: [50.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      kp: [1.5, 0.0, 0.0, 0.0, 0.0, 0.0]
+      ki: [60.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       integral_limit: [5.0, 5.0, 5.0, 0.5, 0.5, 0.5]
       contact_threshold: [1.0, 1.0, 1.0, 0.05, 0.05, 0.05]
-      filter_cutoff: 30.0
+      filter_cutoff: 10.0

@@ -321,10 +321,11 @@ class ForcePI:
 
     ``F_f = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt`` (our sign convention: both
     wrenches are exerted by the tool on the environment). Anti-windup: the integral is
-    clamped to ``+-integral_limit`` [N, Nm], frozen (conditional integration) on a tick
-    whose previous command was torque-saturated, and, per axis, only integrates while
-    ``|F_m| >= contact_threshold`` (in free space before contact the error is the whole
-    desired force; integrating it would make the arm hit the surface hard).
+    clamped to ``+-integral_limit`` [N, Nm] and frozen (conditional integration) on a
+    tick whose previous command was torque-saturated. Contact gating: per axis, the
+    feedback terms act only while ``|F_m| >= contact_threshold``; in free space before
+    contact the error is the whole desired force, and amplifying or integrating it would
+    make the arm hit the surface hard (feed-forward ``F_d`` alone drives the approach).
 
     Parameters
     ----------
@@ -335,7 +336,7 @@ class ForcePI:
     integral_limit : array-like, shape (6,)
         Bound of ``K_I int(.)`` [N, Nm].
     contact_threshold : array-like, shape (6,)
-        Integrate an axis only while its measured magnitude is at least this [N, Nm].
+        Feedback on an axis only while its measured magnitude is at least this [N, Nm].
     """
 
     def __init__(self, kp, ki, integral_limit, contact_threshold=0.0):
@@ -357,11 +358,10 @@ class ForcePI:
         """One tick; returns ``F_f`` (6,) (a view of an internal buffer, on S axes only)."""
         np.subtract(wrench_d, wrench_meas, out=self._err)
         self._err *= selection
+        np.greater_equal(np.abs(wrench_meas), self.contact_threshold, out=self._gate)
+        self._err *= self._gate                 # feedback only on axes in contact
         if not freeze:
-            np.greater_equal(np.abs(wrench_meas), self.contact_threshold, out=self._gate)
-            self._gate *= self.ki * dt
-            self._gate *= self._err
-            self.integral += self._gate
+            self.integral += (self.ki * dt) * self._err
             np.minimum(self.integral, self.integral_limit, out=self.integral)
             np.maximum(self.integral, -self.integral_limit, out=self.integral)
         np.multiply(self.kp, self._err, out=self.out)

@@ -1,0 +1,124 @@
+"""The control law in closed loop with the MuJoCo simulation (sim_bridge.Simulation), no ROS.
+
+The controller side uses only lfd_ros.robot_model (Pinocchio) and lfd_ros.control_law,
+exactly as lfd_controller does; the plant is the simulation with joint friction, the
+whiteboard contact and the simulated F/T sensor. This checks the wrench sign convention
+with physics (desired F_x = +5 N into the board at +x reads back +5 N) and the force
+feedback (26) with the gains of config/controller_drawing.yaml.
+"""
+import numpy as np
+import pytest
+
+from lfd_ros import control_law as CL
+from lfd_ros.params import load_params, config_dir
+from lfd_ros.robot_model import HOME_Q, RobotModel
+from sim_bridge import scenes
+from sim_bridge.simulation import Simulation
+
+DT = 0.001
+
+
+def drawing_gains():
+    """Force-feedback gains of config/controller_drawing.yaml (x axis)."""
+    import os
+    p = load_params(os.path.join(config_dir(), 'controller_drawing.yaml'), 'controller')
+    return dict(force_kp=p['force_feedback.kp'], force_ki=p['force_feedback.ki'],
+                force_integral_limit=p['force_feedback.integral_limit'],
+                force_contact_threshold=p['force_feedback.contact_threshold'],
+                force_filter_cutoff=p['force_feedback.filter_cutoff'],
+                force_damping=p['force_damping'])
+
+
+def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
+    """Press on the board with F_d along +x while following ``path(t) -> dy, dz``."""
+    sim = Simulation('whiteboard', ft_noise=ft_noise, seed=3)
+    rm = RobotModel('pen')
+    q_home = HOME_Q['whiteboard']
+    law = CL.HybridForceImpedanceLaw(selection=[1, 0, 0, 0, 0, 0],
+                                     stiffness=[600.0] * 3 + [15.0] * 3,
+                                     nullspace_stiffness=10.0, nullspace_damping=2.0,
+                                     q_nullspace=q_home, **gains)
+    rm.update(sim.q.copy(), sim.dq.copy())
+    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
+    law.reset(tau_init=rm.gravity)
+    k = CL.stiffness_matrix([600.0] * 3 + [15.0] * 3)
+    wrench_d = np.array([fd, 0, 0, 0, 0, 0])
+    n = int(round(t_end / DT))
+    force, pos, ref = np.zeros((n, 6)), np.zeros((n, 3)), np.zeros((n, 3))
+    for i in range(n):
+        q, dq = sim.q.copy(), sim.dq.copy()
+        rm.update(q, dq)
+        x_d = x0.copy()
+        x_d[1:] += path(i * DT)
+        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
+                          rm.tcp_position, rm.tcp_quaternion, x_d, quat0, wrench_d, k,
+                          sim.wrench.copy(), DT)
+        sim.step(tau)
+        force[i] = sim.sensor.wrench_true
+        pos[i] = rm.tcp_position
+        ref[i] = x_d
+    return dict(force=force, pos=pos, ref=ref, x0=x0, law=law)
+
+
+def moving_average(x, n):
+    return np.convolve(x, np.ones(n) / n, mode='valid')
+
+
+def _path(t):
+    """Rest 3 s (reach the board), then 0.25 m along +y with a z wave in 5 s."""
+    s = np.clip((t - 3.0) / 5.0, 0.0, 1.0)
+    s = 0.5 - 0.5 * np.cos(np.pi * s)
+    return np.array([0.25 * s, -0.05 * np.sin(np.pi * s)])
+
+
+@pytest.fixture(scope='module')
+def runs():
+    gains = drawing_gains()
+    ff = {k: v for k, v in gains.items()}
+    ff['force_kp'] = [0.0] * 6
+    ff['force_ki'] = [0.0] * 6
+    return {'ff': run_whiteboard(ff, 8.2, _path), 'fb': run_whiteboard(gains, 8.2, _path)}
+
+
+def test_pen_starts_in_front_of_the_board():
+    rm = RobotModel('pen')
+    rm.update(HOME_Q['whiteboard'], np.zeros(7))
+    assert rm.tcp_position[0] < scenes.BOARD_X     # free space between tip and board
+
+
+def test_desired_force_into_board_reads_back_positive(runs):
+    """Sign convention with physics: F_d = +5 N along +x (the board's side) is measured
+    as +5 N on the simulated F/T sensor (wrench the tool exerts on the environment)."""
+    for name in ('ff', 'fb'):
+        r = runs[name]
+        static = r['force'][2500:3000, 0]            # pressed, not moving yet
+        print(f'{name}: static F_x {static.mean():.3f} N (desired 5 N)')
+        assert static.mean() > 1.0                  # pushing on the board, not pulling
+        assert np.all(r['pos'][2500:3000, 0] > scenes.BOARD_X - 0.002)   # at the board
+    # with feedback the static force is the desired one (joint stiction is removed)
+    assert abs(runs['fb']['force'][2500:3000, 0].mean() - 5.0) < 0.1
+
+
+def test_force_feedback_holds_force_while_drawing(runs):
+    """Moving in y-z along the board: the 100 ms mean of F_x stays within +-0.5 N of
+    5 N with feedback; the feed-forward-only error is printed (thesis: open loop)."""
+    res = {}
+    for name in ('ff', 'fb'):
+        f = runs[name]['force'][3200:7800, 0]       # steady sliding (excludes start/stop)
+        ma = moving_average(f, 100)
+        res[name] = np.abs(ma - 5.0).max()
+        rms = np.sqrt(np.mean((f - 5.0) ** 2))
+        yz = runs[name]['pos'][3200:7800, 1:] - runs[name]['ref'][3200:7800, 1:]
+        print(f'{name}: F_x mean {f.mean():.3f} N, |100 ms mean - 5| max {res[name]:.3f} N, '
+              f'raw RMS error {rms:.3f} N, y-z RMS error {np.sqrt(np.mean(yz ** 2)) * 1e3:.2f} mm')
+    assert res['fb'] <= 0.5
+    assert res['ff'] > 2 * res['fb']                # feedback is what does it
+
+
+def test_impact_and_saturation_bounded(runs):
+    r = runs['fb']
+    first = np.argmax(r['force'][:, 0] > 0.5)
+    peak = r['force'][first:first + 300, 0].max()
+    print(f'approach: contact at {first * DT:.3f} s, impact peak {peak:.2f} N')
+    assert peak < 25.0
+    assert r['law'].n_nonfinite == 0
