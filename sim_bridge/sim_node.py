@@ -62,8 +62,7 @@ from lfd_ros import qos
 from lfd_ros.params import default_params
 from lfd_ros.robot_model import JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS
 from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
-                                     fill_pose_msg, fill_wrench_msg, float_array_from_msg,
-                                     wrench_from_msg)
+                                     fill_wrench_msg, float_array_from_msg, wrench_from_msg)
 from sim_bridge import scenes
 from sim_bridge.simulation import Simulation
 
@@ -337,7 +336,9 @@ class SimNode(Node):
                 quat *= -1.0
             self._quat_prev[:] = quat
             _fill_stamp_ns(msg.header.stamp, t_ns)
-            fill_pose_msg(msg, sim.tcp_position(), quat)
+            position, orientation = msg.pose.position, msg.pose.orientation
+            position.x, position.y, position.z = sim.tcp_position().tolist()
+            orientation.w, orientation.x, orientation.y, orientation.z = quat.tolist()
             self.pub_pose.publish(msg)
         if div['joint_states'] and k % div['joint_states'] == 0:
             msg = self.msg_js

@@ -183,8 +183,10 @@ class Simulation:
             if tau is None:
                 self.tau_command[:] = 0.0
             else:
-                np.clip(tau, -TORQUE_LIMITS, TORQUE_LIMITS, out=self.tau_command)
-                if not np.array_equal(self.tau_command, tau):
+                cmd = self.tau_command
+                cmd[:] = tau
+                if (np.abs(cmd) > TORQUE_LIMITS).any():
+                    np.clip(cmd, -TORQUE_LIMITS, TORQUE_LIMITS, out=cmd)
                     self.n_clipped += 1
             d.qfrc_applied[:] = self.tau_command
         self._set_gravcomp(self.teach_mode or self.holding)

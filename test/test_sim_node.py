@@ -179,10 +179,21 @@ def test_zero_torque_the_arm_falls(lockstep_empty):
     loaded = np.abs(g) > 2.0
     assert np.all(np.sign(dq[loaded]) == -np.sign(g[loaded])), (dq, g)
     assert np.linalg.norm(dq) > 0.05
-    # reset puts it back at rest at the start
+    # reset puts it back at rest at the start, and the same commands give the same run
+    with client.lock:
+        first = {round(s * 1e3): q for _, s, q in client.js}
+        n0 = len(client.js)
     response = client.call('sim/reset')
     assert response.success
     assert wait_until(lambda: np.allclose(client.q, q0, atol=1e-9), 10)
+    client.run(lambda q, dq: np.zeros(7), 300)
+    with client.lock:
+        second = {round(s * 1e3): q for _, s, q in client.js[n0:]
+                  if not np.array_equal(q, client.js[n0 - 1][2])}
+    k_reset = min(k for k, q in second.items() if np.array_equal(q, q0))
+    common = [k for k in first if k + k_reset in second and 0 < k <= 250]
+    assert len(common) > 200
+    assert all(np.array_equal(first[k], second[k + k_reset]) for k in common)   # determinism
 
 
 def test_gravity_torques_hold_the_arm_still(lockstep_empty):
@@ -324,5 +335,33 @@ def test_realtime_rates_and_stale_command_hold():
             time.sleep(1.0)
             assert np.abs(client.q - q_before).max() < 0.01      # held, did not fall
             assert 'stale' in sim.log_text()
+        finally:
+            client.close()
+
+
+def test_realtime_teach_mode_hand_guiding():
+    with private_group() as group:
+        start_sim(group, mode='realtime', scene='whiteboard', teach_mode=True)
+        client = SimClient(group.domain_id)
+        try:
+            assert wait_until(lambda: client.q is not None, 30)
+            time.sleep(0.3)
+            p0 = client.poses[-1][2].copy()
+            hand = WrenchStamped()
+            hand.header.frame_id = 'base'
+            fill_wrench_msg(hand, [0.0, 0.0, 4.0, 0.0, 0.0, 0.0])
+            t_end = time.monotonic() + 0.6
+            while time.monotonic() < t_end:      # the teacher lifts the pen, 100 Hz
+                client.pub_hand.publish(hand)
+                time.sleep(0.01)
+            p1 = client.poses[-1][2].copy()
+            speed_released = np.linalg.norm(client.dq)
+            assert p1[2] - p0[2] > 0.01
+            time.sleep(1.0)                       # let go: joint friction slows the arm
+            with client.lock:
+                w = np.array([x for _, _, x in client.wrenches[-200:]])
+            assert np.linalg.norm(client.dq) < 0.7 * speed_released
+            assert np.abs(w.mean(axis=0)[:3]).max() < 0.05     # no contact, noise only
+            assert not client.stats['holding'] and client.stats['stale_events'] == 0
         finally:
             client.close()
