@@ -6,10 +6,11 @@ Prints, each with its ratio to 1 kHz real time:
 2. ``ping-pong``: a bare cross-process round trip (Float64MultiArray both ways, two
    EventsExecutor processes) — the ceiling any lockstep loop can reach on this machine
    right now (it is measured in the same run, so a loaded machine shows up here too).
-3. ``lockstep``: the real ``lfd_sim`` process in ``mode:=lockstep`` driven by a minimal
-   torque-echo node in another process (it answers each /joint_states with a zero
-   command), with the default publications (clock, wrench, ee_pose, joint_states).
-   Also with only joint_states published, to show the cost of the other three.
+3. ``lockstep``: the real ``lfd_sim`` process in ``mode:=lockstep`` (default config)
+   driven by a minimal torque-echo node in another process (it answers each
+   /joint_states with a zero command; lfd_sim then publishes /clock and joint_states,
+   wrench and pose only have no subscriber). Then with an echo that also subscribes to
+   the wrench, the pose and /clock, as a controller plus a recorder would.
 
 Target (issue 3): lockstep >= 2 kHz. Run: ``python bench/bench_sim.py [--seconds 5]``.
 """
@@ -39,6 +40,12 @@ def on_state(msg):
     stamps.append(time.monotonic())
     pub.publish(cmd)
 node.create_subscription(JointState, 'joint_states', on_state, qos.STATE)
+if sys.argv[2] == 'full':   # like a controller + recorder: every state topic and /clock
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    node.create_subscription(WrenchStamped, 'ft_sensor/wrench', lambda m: None, qos.STATE)
+    node.create_subscription(PoseStamped, 'franka/ee_pose', lambda m: None, qos.STATE)
+    node.create_subscription(Clock, '/clock', lambda m: None, qos.CLOCK)
 ex = EventsExecutor()
 ex.add_node(node)
 seconds, warmup = float(sys.argv[1]), 1.0
@@ -129,13 +136,13 @@ def bench_ping_pong(seconds):
                 p.wait()
 
 
-def bench_lockstep(seconds, params):
+def bench_lockstep(seconds, params, listen='minimal'):
     with ProcessGroup() as group:
         sim = group.start('lfd_sim', params=dict({'mode': 'lockstep', 'scene': 'whiteboard',
                                                  'stats_period': 10.0}, **params))
         if not wait_until(lambda: 'lfd_sim: scene' in sim.log_text() or not sim.alive(), 60):
             raise RuntimeError('lfd_sim did not start:\n' + sim.log_text())
-        echo = _python(ECHO, [seconds], group.env)
+        echo = _python(ECHO, [seconds, listen], group.env)
         try:
             return _rate(echo, seconds + 60)
         finally:
@@ -152,10 +159,9 @@ def main(argv=None):
     print(f'machine: {os.cpu_count()} cores, load average {load:.2f} at start')
     rows = [('sim alone (Simulation.step)', bench_sim_alone(args.seconds)),
             ('ping-pong round trip (baseline)', bench_ping_pong(args.seconds)),
-            ('lockstep lfd_sim + echo, all topics', bench_lockstep(args.seconds, {})),
-            ('lockstep lfd_sim + echo, joint_states only',
-             bench_lockstep(args.seconds, {'wrench_rate': 0.0, 'ee_pose_rate': 0.0,
-                                           'publish_clock': False}))]
+            ('lockstep: lfd_sim + minimal torque echo', bench_lockstep(args.seconds, {})),
+            ('lockstep: echo also takes wrench/pose/clock',
+             bench_lockstep(args.seconds, {}, listen='full'))]
     print(f'{"":44s} {"steps/s":>10s} {"x 1 kHz":>8s} {"/ ping-pong":>11s}')
     ping = rows[1][1]
     for name, rate in rows:

@@ -40,7 +40,8 @@ deterministic for a seed. In teach mode the trigger is ``sim/hand_wrench`` inste
 
 Within one step all messages carry the same stamp and go out in the order /clock,
 wrench, ee_pose, joint_states (the last one is the "tick" a controller reacts to). The
-wrench is the sensor reading of the step that led to this state (1 ms older).
+wrench is the sensor reading of the step that led to this state (1 ms older). Wrench
+and pose are published only while somebody subscribes (checked every 100 steps).
 """
 import json
 import threading
@@ -198,6 +199,8 @@ class SimNode(Node):
         self.msg_wrench.header.frame_id = fid
         self.msg_clock = Clock()
         self._q_buf, self._dq_buf = np.zeros(7), np.zeros(7)
+        self._div_active = dict(self.div)
+        self._listeners_checked = -10 ** 9
 
     def _make_interfaces(self):
         self.pub_js = self.create_publisher(JointState, 'joint_states', qos.STATE)
@@ -272,6 +275,7 @@ class SimNode(Node):
         if time.monotonic() - self._last_publish_wall > self.p['lockstep_timeout']:
             with self.lock:
                 self.counters['republished'] += 1
+                self._check_listeners()
                 self._publish_state()
 
     def _realtime_loop(self):
@@ -320,7 +324,9 @@ class SimNode(Node):
             t_ns = k * self.dt_ns
         else:
             t_ns = self.get_clock().now().nanoseconds
-        div = self.div
+        if k >= self._listeners_checked + 100:   # who listens, refreshed every 100 steps
+            self._check_listeners()
+        div = self._div_active
         if div['clock'] and k % div['clock'] == 0:
             _fill_stamp_ns(self.msg_clock.clock, t_ns)
             self.pub_clock.publish(self.msg_clock)
@@ -355,6 +361,13 @@ class SimNode(Node):
             msg.effort = sim.tau_motor.tolist()
             self.pub_js.publish(msg)
         self._last_publish_wall = time.monotonic()
+
+    def _check_listeners(self):
+        """Publish only topics somebody subscribes to (a new subscriber is served within
+        100 steps); /clock and joint_states always go out."""
+        self._listeners_checked = self.step_count
+        for key, pub in (('wrench', self.pub_wrench), ('ee_pose', self.pub_pose)):
+            self._div_active[key] = self.div[key] if pub.get_subscription_count() else 0
 
     def stats(self):
         """Counters and rates as a dict (also published on sim/stats)."""
