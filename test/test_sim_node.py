@@ -160,7 +160,8 @@ def start_sim(group, **params):
 @pytest.fixture(scope='module')
 def lockstep_empty():
     with private_group() as group:
-        sim = start_sim(group, mode='lockstep', scene='empty')
+        # no joint friction: stiction must not hide a wrong gravity torque in the hold test
+        sim = start_sim(group, mode='lockstep', scene='empty', joint_friction_scale=0.0)
         client = SimClient(group.domain_id)
         assert wait_until(lambda: client.q is not None, 30), 'no joint_states'
         yield sim, client

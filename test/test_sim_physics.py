@@ -159,7 +159,7 @@ def test_noise_and_bias_have_the_requested_size():
 
 
 def test_zero_torque_falls_and_gravity_torque_holds():
-    sim = Simulation('empty')
+    sim = Simulation('empty', friction_scale=0.0)   # no stiction to hide a torque error
     rm = RobotModel('none')
     q0 = sim.q.copy()
     rm.update(q0, np.zeros(7))
