@@ -38,10 +38,15 @@ is re-published (``republished``). Stamps are simulated time, so a lockstep run 
 deterministic for a seed. In teach mode the trigger is ``sim/hand_wrench`` instead
 (one step per hand wrench; commands are added as a zero-order hold).
 
+``teach_mode`` (either timing mode, switchable at run time): the sim compensates the
+gravity of arm, sensor and tool itself, the hand wrench acts on link7 (in realtime it
+is dropped after ``hand_wrench_timeout``), effort commands add to it, and no hold is
+ever engaged.
+
 Within one step all messages carry the same stamp and go out in the order /clock,
 wrench, ee_pose, joint_states (the last one is the "tick" a controller reacts to). The
-wrench is the sensor reading of the step that led to this state (1 ms older). Wrench
-and pose are published only while somebody subscribes (checked every 100 steps).
+wrench is the sensor reading of the step that led to this state (1 ms older). Wrench,
+pose and /clock are published only while somebody subscribes (checked every 100 steps).
 """
 import json
 import threading
@@ -364,9 +369,10 @@ class SimNode(Node):
 
     def _check_listeners(self):
         """Publish only topics somebody subscribes to (a new subscriber is served within
-        100 steps); /clock and joint_states always go out."""
+        100 steps, or at once by the lockstep watchdog); joint_states always goes out."""
         self._listeners_checked = self.step_count
-        for key, pub in (('wrench', self.pub_wrench), ('ee_pose', self.pub_pose)):
+        for key, pub in (('wrench', self.pub_wrench), ('ee_pose', self.pub_pose),
+                         ('clock', self.pub_clock)):
             self._div_active[key] = self.div[key] if pub.get_subscription_count() else 0
 
     def stats(self):
