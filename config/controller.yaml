@@ -48,6 +48,14 @@ controller:
       initial: 0.5
       max: 1.0
       min: 0.01
+    # joint friction feed-forward s (F_c tanh(tau_c / eps) + F_v dq), tau_c = the torque the
+    # law commands beyond gravity/Coriolis, with the Gaz et al. values of robot_model (those
+    # the simulation applies). A Franka compensates its joint friction inside its torque
+    # loop (libfranka torques are "without gravity and friction"); the simulation does not,
+    # so the controller stands in for it. s < 1 keeps the rest of the friction dissipative.
+    # Set 0 on hardware that does it itself.
+    friction_compensation: 0.9
+    friction_torque_eps: 0.05        # [Nm]
     # added to J M^-1 J^T before inverting (bounded Lambda near singularities)
     inertia_regularization: 1.0e-6
     # pose setpoints older than this -> hold the measured pose, zero desired wrench [s]

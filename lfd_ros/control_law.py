@@ -7,7 +7,7 @@ rclpy, MuJoCo or Pinocchio.
 The law, in this package's sign convention (SPEC.md: every wrench is the wrench the *tool
 exerts on the environment*, so the thesis' minus signs of (23), (25), (26) disappear)::
 
-    tau = J^T [ (I - S) F_imp + S F_f ] + tau_comp + N^T tau_0                 (25)
+    tau = J^T [ (I - S) F_imp + S F_f ] + N^T tau_0 + tau_comp + tau_fr         (25)
     F_imp = [ K_p (x_d - x) ; K_o r(q_d * conj(q)) ] - D(K, Lambda) J dq        (24)
     F_f   = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt  - D_f J dq          (26)
     tau_0 = K_n (q_n - q) - D_n N dq,   N^T = I - J^T Lambda J M^-1,  N dq = dq - J# J dq
@@ -49,6 +49,18 @@ Null space (dynamically consistent)
 Force axes
     The force-controlled axes get no spring, but optional damping ``D_f`` (default 0, as
     (25)): without it the arm accelerates freely along S until contact.
+Joint friction feed-forward (optional)
+    ``tau_fr = s (F_c tanh(tau_c / tau_eps) + F_v dq)`` with the identified Coulomb /
+    viscous joint friction, where ``tau_c = J^T W + N^T tau_0`` is the torque the law asks
+    for beyond the rigid-body compensation. It stands in for the friction compensation a
+    Franka does inside its joint torque loop (libfranka torques are "without gravity and
+    friction"); without it the simulated Coulomb friction leaves ~9 mm of a 5 cm step at
+    600 N/m. The Coulomb part follows the *commanded* torque, not the velocity: at rest
+    with zero error it is zero (stiction holds the pose), and it never acts as negative
+    damping (a smooth velocity sign with a steep slope does, and made the hold drift by
+    mm in the simulation). With ``s < 1`` its power ``s F_c |dq|`` stays below the
+    friction's dissipation ``F_c |dq|``, so passivity holds if F_c is not overestimated;
+    ``s = 0`` on an arm that compensates its friction itself.
 Safety
     Per-joint torque rate limit (``rate * dt``) and then magnitude saturation; a
     non-finite input or result never reaches the output: the command falls back to the
@@ -401,7 +413,8 @@ class EnergyTank:
 
     def harvest(self, dissipated):
         """Add dissipated energy [J] (``dt v^T D v``), capped at ``maximum``."""
-        self.energy = min(self.energy + max(dissipated, 0.0), self.maximum)
+        if dissipated > 0.0 and math.isfinite(dissipated):
+            self.energy = min(self.energy + dissipated, self.maximum)
 
     def apply(self, k_current, k_request, error):
         """Move ``k_current`` (6,6) towards ``k_request`` in place as far as the tank pays.
@@ -413,6 +426,8 @@ class EnergyTank:
         np.subtract(k_request, k_current, out=self._dk)
         np.dot(self._dk, error, out=self._ke)
         cost = 0.5 * float(np.dot(error, self._ke))
+        if not math.isfinite(cost):
+            return 0.0                          # non-finite request or error: no change
         if cost <= 0.0:
             k_current[:] = k_request
             self.energy = min(self.energy - cost, self.maximum)
@@ -507,6 +522,7 @@ class QuaternionInterpolator(VectorInterpolator):
     def reset(self, value):
         super().reset(value)
         self._omega = 0.0
+        self._sin = 0.0
 
     def push(self, t, value):
         super().push(t, value)
@@ -583,6 +599,12 @@ class HybridForceImpedanceLaw:
         energy effectively disables it.
     regularization : float
         See :func:`task_space_inertia`.
+    friction_compensation : float
+        Scale ``s`` in [0, 1] of the joint friction feed-forward (0 = off).
+    friction_coulomb, friction_viscous : array-like, shape (n,)
+        Coulomb friction F_c [Nm] and viscous friction F_v [Nm s/rad] of the joints.
+    friction_torque_eps : float
+        Torque scale of the smooth sign ``tanh(tau_c / tau_eps)`` [Nm].
     """
 
     def __init__(self, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
@@ -591,12 +613,15 @@ class HybridForceImpedanceLaw:
                  force_contact_threshold=0.0, force_filter_cutoff=50.0, nullspace_stiffness=5.0, nullspace_damping=None,
                  q_nullspace=None, torque_limits=TORQUE_LIMITS_PANDA,
                  torque_rate_limit=TORQUE_RATE_LIMIT_PANDA, coriolis_compensation=True,
-                 tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6):
+                 tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6,
+                 friction_compensation=0.0, friction_coulomb=0.0, friction_viscous=0.0,
+                 friction_torque_eps=0.05):
         n = int(n_joints)
         self.n = n
         self.s = selection_matrix(selection)
         self.p = 1.0 - self.s
         self.k = stiffness_matrix(stiffness)
+        self.k_initial = self.k.copy()
         self.zeta = float(damping_ratio)
         self.force_damping = np.broadcast_to(np.asarray(force_damping, float), (6,)).copy()
         self.force_pi = ForcePI(force_kp, force_ki, force_integral_limit,
@@ -613,6 +638,13 @@ class HybridForceImpedanceLaw:
         self.coriolis_compensation = bool(coriolis_compensation)
         self.tank = EnergyTank(tank_initial, tank_max, tank_min)
         self.regularization = float(regularization)
+        if not 0.0 <= friction_compensation <= 1.0:
+            raise ValueError('friction_compensation must be in [0, 1]')
+        fs = float(friction_compensation)
+        self.fric_c = fs * np.broadcast_to(np.asarray(friction_coulomb, float), (n,)).copy()
+        self.fric_v = fs * np.broadcast_to(np.asarray(friction_viscous, float), (n,)).copy()
+        self.fric_eps = float(friction_torque_eps)
+        self._fric = np.zeros(n)
         # state
         self.tau_prev = np.zeros(n)
         self.has_prev = False
@@ -699,7 +731,7 @@ class HybridForceImpedanceLaw:
             # hold: gravity compensation only, else the previous command, else zero
             last.nonfinite = True
             self.n_nonfinite += 1
-            self.force_pi.reset()
+            self._sanitize_state()
             g = np.asarray(gravity, dtype=float)
             if g.shape == (self.n,) and np.all(np.isfinite(g)):
                 self._tau_raw[:] = g
@@ -718,6 +750,16 @@ class HybridForceImpedanceLaw:
             self.n_saturated += 1
         self.tau_prev[:] = self.tau
         return self.tau
+
+    def _sanitize_state(self):
+        """After a non-finite tick: make sure no NaN survives in the law's memory."""
+        self.force_pi.reset()
+        if not np.all(np.isfinite(self.force_filter.y)):
+            self.force_filter.reset()
+        if not np.all(np.isfinite(self.k)):
+            self.k[:] = self.k_initial * self._pp
+        if not math.isfinite(self.tank.energy):
+            self.tank.energy = self.tank.minimum
 
     def _compute_raw(self, q, dq, jacobian, mass_matrix, nonlinear, gravity, position,
                      quaternion, position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas,
@@ -747,10 +789,9 @@ class HybridForceImpedanceLaw:
                                        freeze=self.last.saturated)
             w += f_f
             w -= self.s * self.force_damping * vel
-        # (25): tau = J^T W + tau_comp + N^T tau_0
+        # (25): tau = J^T W + N^T tau_0 + tau_comp (+ friction feed-forward)
         tau = self._tau_raw
         np.dot(jacobian.T, w, out=tau)
-        tau += nonlinear if self.coriolis_compensation else gravity
         # null space: K_n (q_n - q) - D_n N dq, N dq = dq - J# J dq the null-space velocity
         # (damping the null-space velocity only keeps the damper dissipative: with -D_n dq
         # the projected torque can feed power into the task-space motion)
@@ -760,3 +801,13 @@ class HybridForceImpedanceLaw:
         dq_null = dq - minv_jt @ (lam @ vel)
         t0 -= self.dn * dq_null
         tau += nullspace_torque(t0, jacobian, minv_jt, lam)
+        if self.fric_c.any() or self.fric_v.any():
+            # Coulomb part along the torque the controller asks for (tau so far), viscous
+            # part from the joint velocity
+            fr = self._fric
+            np.divide(tau, self.fric_eps, out=fr)
+            np.tanh(fr, out=fr)
+            fr *= self.fric_c
+            fr += self.fric_v * dq
+            tau += fr
+        tau += nonlinear if self.coriolis_compensation else gravity

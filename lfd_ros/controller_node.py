@@ -88,6 +88,12 @@ PARAMS = {
     'energy_tank.max': ParamSpec('energy tank cap [J]', 0.0, 1e3),
     'energy_tank.min': ParamSpec('energy tank floor [J]', 0.0, 1e3),
     'inertia_regularization': ParamSpec('added to J M^-1 J^T before inverting it', 0.0, 1.0),
+    'friction_compensation': ParamSpec(
+        'scale of the joint friction feed-forward from robot_model.JOINT_FRICTION / '
+        'JOINT_DAMPING [-] (0 = off, e.g. on an arm that compensates friction itself)',
+        0.0, 1.0),
+    'friction_torque_eps': ParamSpec('torque scale of the smooth Coulomb sign '
+                                     'tanh(tau_c / eps) [Nm]', 1e-4, 10.0),
     'watchdog_timeout': ParamSpec('pose setpoints older than this -> hold the measured pose [s]',
                                   0.005, 10.0),
     'interpolation.min_period': ParamSpec('shortest setpoint ramp [s]', 0.0, 1.0),
@@ -208,7 +214,10 @@ class ControllerNode(Node):
             torque_rate_limit=g('torque_rate_limit'),
             coriolis_compensation=g('coriolis_compensation'),
             tank_initial=g('energy_tank.initial'), tank_max=g('energy_tank.max'),
-            tank_min=g('energy_tank.min'), regularization=g('inertia_regularization'))
+            tank_min=g('energy_tank.min'), regularization=g('inertia_regularization'),
+            friction_compensation=g('friction_compensation'),
+            friction_coulomb=rm.JOINT_FRICTION, friction_viscous=rm.JOINT_DAMPING,
+            friction_torque_eps=g('friction_torque_eps'))
         self.timeout = g('watchdog_timeout')
         ip = dict(min_period=g('interpolation.min_period'),
                   max_period=g('interpolation.max_period'),

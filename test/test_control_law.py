@@ -202,6 +202,23 @@ def test_interpolators_continuous_and_reach_setpoints():
         assert min(np.linalg.norm(got - ref), np.linalg.norm(got + ref)) < 1e-9
 
 
+def test_quaternion_interpolator_reset_then_push_stays_finite():
+    """A hold (reset) in the middle of a ramp, then new setpoints: no 0/0 slerp."""
+    rng = np.random.default_rng(9)
+    qi = CL.QuaternionInterpolator(initial_period=0.01)
+    qa, qb, qc = random_quat(rng), random_quat(rng), random_quat(rng)
+    qi.reset(qa)
+    qi.push(0.0, qb)
+    qi.sample(0.004)
+    qi.reset(qc)                              # watchdog latches the measured orientation
+    for t in (0.005, 0.006, 0.02):
+        assert np.all(np.isfinite(qi.sample(t)))
+    qi.push(0.02, qc)                         # same as the held one: zero-length ramp
+    assert np.allclose(qi.sample(0.025), qc)
+    qi.push(0.03, qa)
+    assert np.all(np.isfinite(qi.sample(0.035)))
+
+
 def test_force_pi_antiwindup():
     pi = CL.ForcePI(kp=0.5, ki=10.0, integral_limit=2.0)
     s = np.array([1.0, 0, 0, 0, 0, 0])
@@ -317,6 +334,33 @@ def test_selection_separates_force_and_impedance(robot):
                                robot.jacobian[1] * 6.0, atol=1e-9)
 
 
+def test_friction_feedforward_term(robot):
+    """tau_fr = s (F_c tanh(tau_c / eps) + F_v dq), tau_c = the law's torque without it and
+    without the rigid-body compensation; zero at rest with zero error."""
+    q, x, quat = _state(robot)
+    dq = np.array([0.02, -0.005, 0.0, 0.3, -0.1, 0.001, 0.05])
+    fc = np.array([0.5, 0.9, 0.6, 1.3, 0.8, 0.3, 0.6])
+    fv = np.array([0.06, 0.2, 0.04, 0.2, 0.1, 0.002, 0.06])
+    taus = []
+    for s in (0.0, 0.8):
+        law = make_law(q_nullspace=q, torque_rate_limit=1e9, friction_compensation=s,
+                       friction_coulomb=fc, friction_viscous=fv, friction_torque_eps=0.05)
+        robot.update(q, dq)
+        law.reset(tau_init=robot.gravity)
+        taus.append(_compute(law, robot, q, dq, x + [0.002, -0.001, 0.0], quat))
+    tau_c = taus[0] - robot.nonlinear
+    np.testing.assert_allclose(taus[1] - taus[0],
+                               0.8 * (fc * np.tanh(tau_c / 0.05) + fv * dq), atol=1e-9)
+    law = make_law(q_nullspace=q, friction_compensation=0.8, friction_coulomb=fc,
+                   friction_viscous=fv)
+    robot.update(q, np.zeros(7))
+    law.reset(tau_init=robot.gravity)
+    np.testing.assert_allclose(_compute(law, robot, q, np.zeros(7), x, quat), robot.gravity,
+                               atol=1e-9)
+    with pytest.raises(ValueError):
+        make_law(friction_compensation=1.5)
+
+
 def test_saturation_and_rate_limit_hold_under_huge_error(robot):
     q, x, quat = _state(robot)
     law = make_law(q_nullspace=q)
@@ -360,6 +404,24 @@ def test_nonfinite_input_gives_finite_gravity_torque(robot, what):
     if what != 'quat0':          # zero quaternion gives a finite (meaningless) error; NaNs:
         assert law.last.nonfinite and law.n_nonfinite == 1
         np.testing.assert_allclose(tau, g, atol=1e-12)
+    # the law recovers: with good inputs again the torque is the normal one (no NaN kept
+    # in the tank, stiffness, filter or integral)
+    ref = make_law(q_nullspace=q)
+    ref.reset(tau_init=g)
+    good = ref.compute(q, np.zeros(7), robot.jacobian, robot.mass_matrix, robot.nonlinear, g,
+                       x, quat, x + [0.01, 0, 0], quat, np.zeros(6),
+                       CL.stiffness_matrix([600] * 6), np.zeros(6), DT).copy()
+    law2 = make_law(q_nullspace=q)
+    law2.reset(tau_init=g)
+    law2.compute(qq, np.zeros(7), J, M, nle, g, x, quat, xd, qd, np.zeros(6),
+                 CL.stiffness_matrix([600] * 6), np.zeros(6), DT)
+    law2.tau_prev[:] = g
+    again = law2.compute(q, np.zeros(7), robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                         g, x, quat, x + [0.01, 0, 0], quat, np.zeros(6),
+                         CL.stiffness_matrix([600] * 6), np.zeros(6), DT)
+    assert np.isfinite(law2.tank.energy) and np.all(np.isfinite(law2.k))
+    if what != 'quat0':
+        np.testing.assert_allclose(again, good, atol=1e-9)
     # NaN in gravity too: previous command
     tau2 = law.compute(qq, np.zeros(7), J * np.nan, M, nle, g * np.nan, x, quat, xd, qd,
                        np.zeros(6), CL.stiffness_matrix([600] * 6), np.zeros(6), DT)

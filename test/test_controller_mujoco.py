@@ -10,23 +10,39 @@ import numpy as np
 import pytest
 
 from lfd_ros import control_law as CL
-from lfd_ros.params import load_params, config_dir
-from lfd_ros.robot_model import HOME_Q, RobotModel
+from lfd_ros.params import config_dir, default_params, load_params
+from lfd_ros.robot_model import HOME_Q, JOINT_DAMPING, JOINT_FRICTION, RobotModel
 from sim_bridge import scenes
 from sim_bridge.simulation import Simulation
 
 DT = 0.001
 
 
-def drawing_gains():
-    """Force-feedback gains of config/controller_drawing.yaml (x axis)."""
+def controller_params(task_file=None):
+    """lfd_controller's parameters: config/controller.yaml, overridden by ``task_file``."""
     import os
-    p = load_params(os.path.join(config_dir(), 'controller_drawing.yaml'), 'controller')
+    p = default_params('controller')
+    if task_file:
+        p.update(load_params(os.path.join(config_dir(), task_file), 'controller'))
+    return p
+
+
+def drawing_gains():
+    """Force-feedback settings of config/controller_drawing.yaml."""
+    p = controller_params('controller_drawing.yaml')
     return dict(force_kp=p['force_feedback.kp'], force_ki=p['force_feedback.ki'],
                 force_integral_limit=p['force_feedback.integral_limit'],
                 force_contact_threshold=p['force_feedback.contact_threshold'],
                 force_filter_cutoff=p['force_feedback.filter_cutoff'],
                 force_damping=p['force_damping'])
+
+
+def friction_ff(scale=None, task_file=None):
+    """Joint friction feed-forward as lfd_controller configures it."""
+    p = controller_params(task_file)
+    return dict(friction_compensation=p['friction_compensation'] if scale is None else scale,
+                friction_coulomb=JOINT_FRICTION, friction_viscous=JOINT_DAMPING,
+                friction_torque_eps=p['friction_torque_eps'])
 
 
 def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
@@ -37,7 +53,8 @@ def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
     law = CL.HybridForceImpedanceLaw(selection=[1, 0, 0, 0, 0, 0],
                                      stiffness=[600.0] * 3 + [15.0] * 3,
                                      nullspace_stiffness=10.0, nullspace_damping=2.0,
-                                     q_nullspace=q_home, **gains)
+                                     q_nullspace=q_home, **gains,
+                                     **friction_ff(task_file='controller_drawing.yaml'))
     rm.update(sim.q.copy(), sim.dq.copy())
     x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
     law.reset(tau_init=rm.gravity)
@@ -122,3 +139,44 @@ def test_impact_and_saturation_bounded(runs):
     print(f'approach: contact at {first * DT:.3f} s, impact peak {peak:.2f} N')
     assert peak < 25.0
     assert r['law'].n_nonfinite == 0
+
+
+def run_step(step, k, friction_scale=None, t_end=2.5):
+    """5 cm step at stiffness k in the empty scene (MuJoCo joint friction on)."""
+    sim = Simulation('empty')
+    rm = RobotModel('none')
+    law = CL.HybridForceImpedanceLaw(stiffness=[k] * 3 + [15.0] * 3, nullspace_stiffness=10.0,
+                                     nullspace_damping=2.0, q_nullspace=HOME_Q['empty'],
+                                     **friction_ff(friction_scale))
+    rm.update(sim.q.copy(), sim.dq.copy())
+    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
+    law.reset(tau_init=rm.gravity)
+    kk = CL.stiffness_matrix([k] * 3 + [15.0] * 3)
+    n = int(round(t_end / DT))
+    pos = np.zeros((n, 3))
+    for i in range(n):
+        q, dq = sim.q.copy(), sim.dq.copy()
+        rm.update(q, dq)
+        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
+                          rm.tcp_position, rm.tcp_quaternion, x0 + step, quat0, np.zeros(6), kk,
+                          np.zeros(6), DT)
+        sim.step(tau)
+        pos[i] = rm.tcp_position
+    axis = int(np.argmax(np.abs(step)))
+    prog = (pos[:, axis] - x0[axis]) / step[axis]
+    err = np.linalg.norm(pos - (x0 + step), axis=1)
+    return max(prog.max() - 1.0, 0.0), err[-1]
+
+
+def test_step_with_joint_friction():
+    """5 cm step at K = 600 N/m against the simulated joint friction: without the friction
+    feed-forward the arm sticks ~9 mm short (Coulomb friction / K); with it (config
+    default) it settles within 2 mm, without overshoot."""
+    step = np.array([0.05, 0.0, 0.0])
+    over0, err0 = run_step(step, 600.0, friction_scale=0.0)
+    over, err = run_step(step, 600.0)
+    print(f'step 5 cm, K=600, MuJoCo friction: no friction ff: final error {err0 * 1e3:.2f} mm, '
+          f'overshoot {over0 * 100:.2f} %; with ff: final error {err * 1e3:.2f} mm, '
+          f'overshoot {over * 100:.2f} %')
+    assert err < 2e-3 and over <= 0.05
+    assert err0 > 2 * err
