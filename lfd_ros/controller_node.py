@@ -240,6 +240,7 @@ class ControllerNode(Node):
         self.wrench_meas = np.zeros(6)
         self._idx = None
         self._names = None
+        self._last_warn = {}
         self.counts = {'rejected_pose': 0, 'rejected_wrench': 0, 'rejected_stiffness': 0,
                        'rejected_ft': 0, 'rejected_joint_state': 0, 'watchdog_trips': 0,
                        'wrench_timeouts': 0, 'saturated_ticks': 0, 'nonfinite_ticks': 0,
@@ -308,8 +309,13 @@ class ControllerNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _reject(self, key, exc):
+        """Count and log a rejected message (at most one line per second and kind)."""
         self.counts[key] += 1
-        self.get_logger().warn(f'{key.replace("_", " ")}: {exc}', throttle_duration_sec=1.0)
+        now = time.monotonic()
+        if now - self._last_warn.get(key, -1e9) >= 1.0:
+            self._last_warn[key] = now
+            self.get_logger().warn(f'{key.replace("_", " ")}: {exc} '
+                                   f'({self.counts[key]} so far)')
 
     @staticmethod
     def _check_frame(msg):
@@ -333,7 +339,7 @@ class ControllerNode(Node):
         self.counts['setpoints_pose'] += 1
         if not self.pose_active:
             self.pose_active = True
-            self.get_logger().info('setpoints active')
+            self.get_logger().info(f'setpoints active at t = {t:.3f} s')
 
     def on_desired_wrench(self, msg):
         if self.t_now is None:
@@ -404,7 +410,8 @@ class ControllerNode(Node):
             self._start(m)
         # watchdog
         if self.pose_active and t - self.t_pose > self.timeout:
-            self._hold(m, f'setpoints stale for {t - self.t_pose:.3f} s > {self.timeout} s')
+            self._hold(m, f'setpoints stale for {t - self.t_pose:.3f} s > {self.timeout} s '
+                          f'at t = {t:.3f} s')
         if self.wrench_active and t - self.t_wrench > self.timeout:
             self.wrench_active = False
             self.ref_wrench.reset(np.zeros(6))

@@ -467,6 +467,26 @@ def test_step_5cm_K600_no_overshoot(robot, axis):
     assert settled < 2.0
 
 
+def test_orientation_step_converges_without_overshoot(robot):
+    """0.3 rad about base y, then about a skew axis: the TCP turns to the desired
+    orientation (sign convention of the rotation-vector error and of J's omega rows)."""
+    robot.update(HOME_Q['empty'], np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    for axis in ([0.0, 1.0, 0.0], [0.6, -0.3, 0.74]):
+        r = 0.3 * np.asarray(axis) / np.linalg.norm(axis)
+        q_d = Q.multiply(Q.quat_from_rotvec(r), quat0)
+        law = make_law(stiffness=[600.0] * 3 + [15.0] * 3)
+        log = run_loop(robot, law, lambda i: x0, q_d, 2000)
+        angle_to_goal = Q.rotation_angle(log['quat'], q_d)
+        # progress along the commanded rotation: projection of the achieved rotation
+        prog = np.array([CL.orientation_error(q, quat0) @ r / (r @ r) for q in log['quat']])
+        print(f'orientation step {np.round(r, 3)}: final error '
+              f'{np.degrees(angle_to_goal[-1]):.3f} deg, overshoot {max(prog.max() - 1, 0) * 100:.2f} %')
+        assert angle_to_goal[-1] < np.radians(0.2)
+        assert prog.max() <= 1.05
+        assert np.linalg.norm(log['x'][-1] - x0) < 1e-3
+
+
 def test_low_stiffness_is_softer_under_the_same_push(robot):
     """Steady deflection under a 4 N push follows Hooke's law F/K for both K."""
     robot.update(HOME_Q['empty'], np.zeros(7))

@@ -1,0 +1,437 @@
+"""Topic-level tests of lfd_controller: the real ``lfd_sim`` (lockstep) and ``lfd_controller``
+processes, with an in-test rclpy client that publishes the setpoints.
+
+The client paces itself on the simulated time: it subscribes to /clock (200 Hz) and
+publishes one desired pose (and wrench, stiffness) per clock message, i.e. setpoints at
+200 Hz of simulated time, as lfd_playback would. It measures on /franka/ee_pose (200 Hz)
+and /ft_sensor/wrench (1 kHz). The sim's lockstep mode makes the loop run as fast as the
+controller computes; results are deterministic up to setpoint arrival jitter.
+"""
+import json
+import math
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.context import Context
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray, String
+
+from lfd_ros import qos
+from lfd_ros import quaternion as Q
+from lfd_ros.launch import ProcessGroup, pick_domain_id, wait_until
+from lfd_ros.params import config_dir, load_params
+from lfd_ros.ros_conversions import fill_pose_msg, fill_stamp, fill_wrench_msg, \
+    pose_from_msg, stamp_to_sec, wrench_from_msg
+from sim_bridge import scenes
+
+_GROUPS = iter(range(1000))
+DRAWING_YAML = os.path.join(config_dir(), 'controller_drawing.yaml')
+
+
+class SetpointClient:
+    """Publishes setpoints paced by /clock and records the TCP pose and the F/T wrench."""
+
+    def __init__(self, domain_id):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id))
+        n = self.node = rclpy.create_node(f'controller_test_{domain_id}', context=self.context)
+        from rclpy.experimental import EventsExecutor   # SingleThreaded is too slow here
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(n)
+        self.pub_pose = n.create_publisher(PoseStamped, 'lfd/desired_pose', qos.SETPOINT)
+        self.pub_wrench = n.create_publisher(WrenchStamped, 'lfd/desired_wrench', qos.SETPOINT)
+        self.pub_k = n.create_publisher(Float64MultiArray, 'lfd/stiffness', qos.SETPOINT)
+        deep = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # newest clock only: a briefly descheduled client must not publish a backlog of
+        # setpoints stamped in the past
+        n.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+        n.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, deep)
+        self._wrench_sub = None
+        n.create_subscription(String, 'lfd/controller/stats', self._on_stats, qos.LATCHED)
+        n.create_subscription(String, 'sim/stats', self._on_sim_stats, qos.LATCHED)
+        self.lock = threading.Lock()
+        self.t_sim = None
+        self.ref = None            # fn(t) -> (pos, quat, wrench or None, stiffness or None)
+        self.t_ref0 = 0.0
+        self.poses = []            # (t, pos (3,), quat (4,))
+        self.wrenches = []         # (t, wrench (6,))
+        self.stats = None
+        self.sim_stats = None
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = 'base'
+        self._wrench_msg = WrenchStamped()
+        self._wrench_msg.header.frame_id = 'base'
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - shutting down
+                if self._stop:
+                    return
+                raise
+
+    # -- callbacks ----------------------------------------------------------------------
+    def _on_clock(self, msg):
+        t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        self.t_sim = t
+        ref = self.ref
+        if ref is None:
+            return
+        pos, quat, wrench, stiff = ref(t - self.t_ref0)
+        if pos is not None:
+            fill_stamp(self._pose_msg.header.stamp, t)
+            fill_pose_msg(self._pose_msg, pos, quat)
+            self.pub_pose.publish(self._pose_msg)
+        if wrench is not None:
+            fill_stamp(self._wrench_msg.header.stamp, t)
+            fill_wrench_msg(self._wrench_msg, wrench)
+            self.pub_wrench.publish(self._wrench_msg)
+        if stiff is not None:
+            self.pub_k.publish(Float64MultiArray(data=[float(v) for v in stiff]))
+
+    def _on_pose(self, msg):
+        pos, quat = pose_from_msg(msg)
+        with self.lock:
+            self.poses.append((stamp_to_sec(msg.header.stamp), pos, quat))
+
+    def _on_wrench(self, msg):
+        with self.lock:
+            self.wrenches.append((stamp_to_sec(msg.header.stamp), wrench_from_msg(msg)))
+
+    def _on_stats(self, msg):
+        self.stats = json.loads(msg.data)
+
+    def _on_sim_stats(self, msg):
+        self.sim_stats = json.loads(msg.data)
+
+    @property
+    def cmd_ok(self):
+        """No command rejected by the sim (every torque vector finite, 7 long)."""
+        assert wait_until(lambda: self.sim_stats is not None, 15.0), 'no sim/stats'
+        return self.sim_stats.get('rejected_commands', 0) == 0
+
+    # -- helpers ------------------------------------------------------------------------
+    def record_wrench(self):
+        if self._wrench_sub is None:
+            deep = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
+            self._wrench_sub = self.node.create_subscription(
+                WrenchStamped, 'ft_sensor/wrench', self._on_wrench, deep)
+
+    def wait_sim(self, duration, timeout=120.0):
+        """Block until the simulated time advanced by ``duration`` [s]."""
+        assert wait_until(lambda: self.t_sim is not None, 60.0), 'no /clock from lfd_sim'
+        t_end = self.t_sim + duration
+        assert wait_until(lambda: self.t_sim >= t_end, timeout), \
+            f'simulated time stuck at {self.t_sim:.3f} s (target {t_end:.3f} s)'
+
+    def current_pose(self):
+        assert wait_until(lambda: len(self.poses) > 0, 60.0), 'no /franka/ee_pose'
+        with self.lock:
+            _, p, q = self.poses[-1]
+        return p.copy(), q.copy()
+
+    def drive(self, ref):
+        """Start publishing ``ref(t - now)`` on every clock tick."""
+        self.t_ref0 = self.t_sim
+        self.ref = ref
+        return self.t_ref0
+
+    def poses_since(self, t0):
+        with self.lock:
+            rows = [(t, p, q) for t, p, q in self.poses if t >= t0]
+        t = np.array([r[0] for r in rows])
+        return t, np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+
+    def wrenches_since(self, t0):
+        with self.lock:
+            rows = [(t, w) for t, w in self.wrenches if t >= t0]
+        return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+    def set_parameters(self, node_name, values, timeout=10.0):
+        cli = self.node.create_client(SetParameters, f'/{node_name}/set_parameters')
+        assert cli.wait_for_service(timeout_sec=timeout), 'no set_parameters service'
+        req = SetParameters.Request()
+        for name, v in values.items():
+            req.parameters.append(ParameterMsg(name=name, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=list(v))))
+        fut = cli.call_async(req)
+        assert wait_until(fut.done, timeout), 'set_parameters: no response'
+        return [r.successful for r in fut.result().results]
+
+    def close(self):
+        self._stop = True
+        self._thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def constant(pos, quat, wrench=None, stiffness=None):
+    return lambda t: (pos, quat, wrench, stiffness)
+
+
+class Rig:
+    def __init__(self, scene, controller_params=None, params_file=None):
+        self.group = ProcessGroup(domain_id=pick_domain_id(os.getpid() + 31 * next(_GROUPS)))
+        self.group.__enter__()
+        try:
+            self.sim = self.group.start('lfd_sim', params={
+                'mode': 'lockstep', 'scene': scene, 'clock_rate': 200.0,
+                'ee_pose_rate': 200.0, 'stats_period': 5.0})
+            # watchdog 0.5 s (default 0.1 s): the test client is a Python process on 2 shared
+            # cores and can be descheduled for a few 100 ms of simulated time; the watchdog
+            # test below uses this value too
+            self.ctl = self.group.start('lfd_controller', params=dict(
+                {'stats_period': 2.0, 'watchdog_timeout': 0.5}, **(controller_params or {})),
+                params_file=params_file)
+            self.client = SetpointClient(self.group.domain_id)
+            self.client.wait_sim(0.3)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self):
+        client = getattr(self, 'client', None)
+        if client is not None:
+            client.close()
+        self.group.__exit__(None, None, None)
+
+
+@pytest.fixture(scope='module')
+def empty_rig():
+    rig = Rig('empty')
+    yield rig
+    print(rig.ctl.log_text()[-1500:])
+    rig.close()
+
+
+# ---------------------------------------------------------------------------------------
+
+def test_hold_drift_below_1mm(empty_rig):
+    c = empty_rig.client
+    p0, q0 = c.current_pose()
+    t0 = c.drive(constant(p0, q0, stiffness=[400.0] * 3 + [12.0] * 3))
+    c.wait_sim(5.0)
+    t, pos, quat = c.poses_since(t0)
+    drift = np.linalg.norm(pos - p0, axis=1)
+    rot = Q.rotation_angle(quat, q0)
+    print(f'hold: max drift {drift.max() * 1e3:.4f} mm, final {drift[-1] * 1e3:.4f} mm, '
+          f'max rotation {np.degrees(rot.max()):.4f} deg over {t[-1] - t[0]:.2f} s')
+    assert t[-1] - t[0] > 4.9
+    assert drift.max() < 1e-3
+    assert c.cmd_ok
+
+
+def _step_response(c, p0, q0, step, k):
+    t0 = c.drive(constant(p0 + step, q0, stiffness=[k] * 3 + [15.0] * 3))
+    c.wait_sim(2.5)
+    t, pos, _ = c.poses_since(t0)
+    axis = int(np.argmax(np.abs(step)))
+    prog = (pos[:, axis] - p0[axis]) / step[axis]
+    err = np.linalg.norm(pos - (p0 + step), axis=1)
+    late = np.nonzero(err > 2e-3)[0]
+    settle = (t[late[-1] + 1] - t0 if late[-1] + 1 < len(t) else np.inf) if late.size else 0.0
+    return max(prog.max() - 1.0, 0.0), err[-1], settle
+
+
+def test_step_5cm_K600_settles_without_overshoot(empty_rig):
+    c = empty_rig.client
+    p0, q0 = c.current_pose()
+    c.drive(constant(p0, q0, stiffness=[600.0] * 3 + [15.0] * 3))   # K = 600 at zero error
+    c.wait_sim(0.2)
+    trips0 = c.stats['watchdog_trips']
+    over, final, settle = _step_response(c, p0, q0, np.array([0.05, 0.0, 0.0]), 600.0)
+    print(f'step +5 cm x at K=600: overshoot {over * 100:.2f} %, final error '
+          f'{final * 1e3:.3f} mm, within 2 mm after {settle:.3f} s')
+    over_b, final_b, settle_b = _step_response(c, p0 + [0.05, 0, 0], q0,
+                                               np.array([-0.05, 0.0, 0.0]), 600.0)
+    print(f'step back: overshoot {over_b * 100:.2f} %, final error {final_b * 1e3:.3f} mm, '
+          f'within 2 mm after {settle_b:.3f} s')
+    assert over <= 0.05 and over_b <= 0.05
+    assert final < 2e-3 and final_b < 2e-3
+    c.wait_sim(0.1)
+    assert c.stats['watchdog_trips'] == trips0            # the setpoint stream was healthy
+
+
+def _tracking_ref(p0, q0, k6, amp=0.15, period=2.4, angle=0.3):
+    """Out and back along y (+z), peak speed amp * pi / period = 0.2 m/s, with a
+    rotation about base y by up to ``angle`` rad; holds at the start afterwards."""
+    direction = np.array([0.0, 1.0, 0.5]) / np.linalg.norm([0.0, 1.0, 0.5])
+
+    def ref(t):
+        s = math.sin(math.pi * min(max(t, 0.0), period) / period) ** 2
+        pos = p0 + amp * s * direction
+        quat = Q.multiply(Q.quat_from_rotvec([0.0, angle * s, 0.0]), q0)
+        return pos, quat, None, k6
+    return ref
+
+
+def test_tracking_rms_per_stiffness(empty_rig):
+    c = empty_rig.client
+    p0, q0 = c.current_pose()
+    results = {}
+    for name, k6 in (('K_max', [600.0] * 3 + [15.0] * 3), ('K_const', [400.0] * 3 + [12.0] * 3),
+                     ('K_min', [40.0] * 3 + [3.0] * 3)):
+        c.drive(constant(p0, q0, stiffness=k6))           # change K at rest (free)
+        c.wait_sim(0.3)
+        ref = _tracking_ref(p0, q0, k6)
+        t0 = c.drive(ref)
+        c.wait_sim(2.4)
+        t, pos, quat = c.poses_since(t0)
+        t = t[t - t0 <= 2.4]
+        ref_p = np.array([ref(ti - t0)[0] for ti in t])
+        ref_q = np.array([ref(ti - t0)[1] for ti in t])
+        e_p = np.linalg.norm(pos[:len(t)] - ref_p, axis=1)
+        e_o = Q.rotation_angle(quat[:len(t)], ref_q)
+        results[name] = (np.sqrt(np.mean(e_p ** 2)), np.sqrt(np.mean(e_o ** 2)))
+        print(f'tracking 0.2 m/s, {name} {k6[0]:.0f} N/m {k6[3]:.0f} Nm/rad: RMS position '
+              f'error {results[name][0] * 1e3:.2f} mm, RMS orientation error '
+              f'{np.degrees(results[name][1]):.3f} deg')
+        c.drive(constant(p0, q0, stiffness=k6))
+        c.wait_sim(1.5 if name == 'K_min' else 0.6)       # settle back at the start
+    assert results['K_max'][0] < results['K_const'][0] < results['K_min'][0]
+    assert results['K_max'][1] < results['K_min'][1]
+    assert c.cmd_ok
+
+
+def test_bad_input_rejected_and_stale_setpoints_hold(empty_rig):
+    c, ctl = empty_rig.client, empty_rig.ctl
+    p0, q0 = c.current_pose()
+    c.drive(constant(p0, q0, stiffness=[400.0] * 3 + [12.0] * 3))
+    c.wait_sim(0.3)
+    c.wait_sim(0.3)
+    before = dict(c.stats or {})
+    bad = PoseStamped()
+    bad.header.frame_id = 'base'
+    fill_stamp(bad.header.stamp, c.t_sim)
+    # while good setpoints keep coming, inject malformed ones
+    fill_pose_msg(bad, [np.nan, 0.0, 0.4], q0)
+    c.pub_pose.publish(bad)                                           # NaN position
+    fill_pose_msg(bad, p0 + [0.2, 0, 0], [0.0, 0.0, 0.0, 0.0])
+    c.pub_pose.publish(bad)                                           # zero quaternion
+    fill_pose_msg(bad, p0 + [0.2, 0, 0], q0)
+    bad.header.frame_id = 'world'
+    c.pub_pose.publish(bad)                                           # wrong frame
+    c.pub_k.publish(Float64MultiArray(data=[600.0] * 5))              # wrong length
+    asym = np.diag([600.0] * 6)
+    asym[0, 1] = 50.0
+    c.pub_k.publish(Float64MultiArray(data=asym.ravel().tolist()))    # not symmetric
+    c.pub_k.publish(Float64MultiArray(data=[-1.0] + [600.0] * 5))    # negative
+    wbad = WrenchStamped()
+    wbad.header.frame_id = 'base'
+    fill_wrench_msg(wbad, [np.inf, 0, 0, 0, 0, 0])
+    c.pub_wrench.publish(wbad)                                        # non-finite wrench
+    c.wait_sim(0.5)
+    # then move slowly and stop publishing mid-way: the watchdog must hold the pose
+    # measured when the setpoints went stale
+    t_move = c.drive(lambda t: (p0 + [0.0, min(t, 1.0) * 0.05, 0.0], q0, None, None))
+    c.wait_sim(0.5)
+    c.ref = None
+    t_stop = c.t_sim
+    c.wait_sim(2.0)
+    t, pos, _ = c.poses_since(t_move)
+    after = c.stats
+    assert wait_until(lambda: c.stats is not None and c.stats.get('watchdog_trips', 0) >= 1,
+                      10.0)
+    after = c.stats
+    log = ctl.log_text()
+    print(f'phases: move from {t_move:.3f} s, setpoints stopped at {t_stop:.3f} s')
+    print('\n'.join(ln for ln in log.splitlines() if 'watchdog' in ln or 'active' in ln))
+    print({k: after[k] - before.get(k, 0) for k in ('rejected_pose', 'rejected_stiffness',
+                                                     'rejected_wrench', 'watchdog_trips')})
+    assert ctl.alive()
+    assert after['rejected_pose'] - before.get('rejected_pose', 0) >= 3
+    assert after['rejected_stiffness'] - before.get('rejected_stiffness', 0) >= 3
+    assert after['rejected_wrench'] - before.get('rejected_wrench', 0) >= 1
+    assert after['nonfinite_ticks'] == 0
+    assert 'watchdog' in log and 'rejected pose' in log and 'rejected stiffness' in log
+    assert c.cmd_ok                                           # every torque finite, 7 long
+    # the injected bad targets (0.2 m jumps) had no effect: nothing moved beyond the ramp
+    assert np.all(pos[:, 0] < p0[0] + 2e-3)
+    # hold after the trip: the arm stays where it was ~timeout after the last setpoint
+    held = pos[t > t_stop + 0.6]
+    spread = np.linalg.norm(held - held[0], axis=1).max()
+    print(f'stale setpoints: held pose moved {spread * 1e3:.3f} mm over the last 1.2 s; '
+          f'y at stop {pos[np.argmin(np.abs(t - t_stop)), 1] - p0[1]:.4f} m')
+    assert spread < 1e-3
+    assert held[0, 1] - p0[1] > 0.015                       # it held where it was, not p0
+
+
+# ---------------------------------------------------------------------------------------
+# whiteboard
+
+def _drawing_gains():
+    p = load_params(DRAWING_YAML, 'controller')
+    return p['force_feedback.kp'], p['force_feedback.ki']
+
+
+@pytest.fixture(scope='module')
+def board_rig():
+    rig = Rig('whiteboard', params_file=DRAWING_YAML,
+              controller_params={'force_feedback.kp': [0.0] * 6, 'force_feedback.ki': [0.0] * 6})
+    yield rig
+    print(rig.ctl.log_text()[-1500:])
+    rig.close()
+
+
+def _press_and_draw(c, p_start, q0, direction, fd=5.0, approach=3.0, move=4.0):
+    """Press F_d along +x at p_start (x is force-controlled), then move 0.2 m in y-z."""
+    k6 = [600.0] * 3 + [15.0] * 3
+    wrench = np.array([fd, 0, 0, 0, 0, 0])
+
+    def ref(t):
+        s = min(max((t - approach) / move, 0.0), 1.0)
+        s = 0.5 - 0.5 * math.cos(math.pi * s)
+        pos = p_start + direction * 0.2 * s + np.array([0.0, 0.0, -0.04 * math.sin(math.pi * s)])
+        return pos, q0, wrench, k6
+    t0 = c.drive(ref)
+    c.wait_sim(approach + move + 0.2)
+    return t0
+
+
+def test_whiteboard_force_tracking_with_and_without_feedback(board_rig):
+    c = board_rig.client
+    c.record_wrench()
+    p0, q0 = c.current_pose()
+    assert p0[0] < scenes.BOARD_X
+    results = {}
+    for name, direction in (('feed-forward only', np.array([0.0, 1.0, 0.0])),
+                            ('PI feedback', np.array([0.0, -1.0, 0.0]))):
+        if name == 'PI feedback':
+            kp, ki = _drawing_gains()
+            assert all(c.set_parameters('controller', {'force_feedback.kp': kp,
+                                                       'force_feedback.ki': ki}))
+        p_start, _ = c.current_pose()
+        p_start[0] = p0[0]
+        t0 = _press_and_draw(c, p_start, q0, direction)
+        t, w = c.wrenches_since(t0)
+        steady = (t - t0 > 3.2) & (t - t0 < 6.8)            # sliding, away from start/stop
+        f = w[steady, 0]
+        tt = t[steady]
+        # 100 ms means of the measured force along x
+        edges = np.arange(tt[0], tt[-1], 0.1)
+        means = np.array([f[(tt >= a) & (tt < a + 0.1)].mean() for a in edges[:-1]])
+        static = w[(t - t0 > 2.5) & (t - t0 < 3.0), 0]
+        results[name] = (np.abs(means - 5.0).max(), abs(f.mean() - 5.0),
+                         np.sqrt(np.mean((f - 5.0) ** 2)), static.mean())
+        print(f'whiteboard, {name}: pressed at rest F_x {static.mean():.3f} N; while drawing '
+              f'mean F_x {f.mean():.3f} N, max |100 ms mean - 5 N| {results[name][0]:.3f} N, '
+              f'raw RMS error {results[name][2]:.3f} N (desired 5 N)')
+    fb, ff = results['PI feedback'], results['feed-forward only']
+    assert ff[3] > 1.0                                      # pushing on the board (sign)
+    assert abs(fb[3] - 5.0) < 0.2                           # at rest: the desired force
+    assert fb[0] <= 0.5                                     # steady state within +-0.5 N
+    assert fb[1] < ff[1]
+    assert c.cmd_ok
