@@ -11,7 +11,6 @@ import json
 import math
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
