@@ -23,7 +23,8 @@ Services
 Timing
 ------
 ``realtime``: a loop thread steps the physics at 1/timestep on the wall clock (absolute
-deadlines), zero-order hold of the latest command. A command older than
+deadlines; after a scheduling hiccup of up to 0.25 s it catches up, beyond that the
+time is dropped and counted as an ``overrun``), zero-order hold of the latest command. A command older than
 ``command_timeout`` (or none yet) engages the *hold* (gravity compensation + joint
 spring-damper at the configuration where it started), like the arm's reflex; it is
 logged, counted (``stale_events``) and released by the next fresh command.
@@ -115,6 +116,9 @@ PARAMS = {
     'hold_damping': ParamSpec('hold joint damping, 7 values [Nm s/rad]', kind='double_array'),
 }
 _RUNTIME = {'teach_mode'}
+#: realtime: a loop that lags up to this much behind its wall-clock deadlines catches up
+#: (steps back to back); beyond it, the lost time is dropped and counted as an overrun.
+_MAX_LAG_NS = 250_000_000
 
 
 def _fill_stamp_ns(stamp, t_ns):
@@ -317,7 +321,7 @@ class SimNode(Node):
             delay = deadline - time.monotonic_ns()
             if delay > 0:
                 time.sleep(delay / NS)
-            elif delay < -50_000_000:      # > 50 ms behind: do not try to catch up
+            elif delay < -_MAX_LAG_NS:    # too far behind: give up catching up
                 self.counters['overruns'] += 1
                 deadline = time.monotonic_ns()
 

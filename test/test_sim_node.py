@@ -285,12 +285,15 @@ def test_teach_mode_hand_wrench_drives_the_lockstep():
         try:
             assert wait_until(lambda: client.q is not None, 30)
             p0 = client.poses[-1][2].copy()
-            client.run(lambda q, dq: ('hand', np.array([0.0, 3.0, 0.0, 0, 0, 0])), 400)
+            # sideways, pulling a little back from the board (the arm's coupling would
+            # otherwise drift the pen into it)
+            client.run(lambda q, dq: ('hand', np.array([-1.0, 3.0, 0.0, 0, 0, 0])), 400)
             time.sleep(0.05)
             with client.lock:
                 p1 = client.poses[-1][2]
                 w = client.wrenches[-1][2]
             assert p1[1] - p0[1] > 0.005          # the hand moved the arm along +y
+            assert p1[0] < scenes.BOARD_X - 0.005  # no contact with the board
             assert np.abs(w).max() < 1e-3          # no contact: the sensor reads nothing
         finally:
             client.close()
