@@ -197,6 +197,8 @@ class ControllerNode(Node):
         self.joint_names = list(rm.JOINT_NAMES)
         n = len(self.joint_names)
         limits = np.asarray(g('torque_limits') or rm.TORQUE_LIMITS, float)
+        if limits.shape != (n,) or not np.all(limits > 0):
+            raise ValueError(f'controller: torque_limits needs {n} positive values')
         self.dt_nominal = g('period')
         self.k_default = stiffness_matrix(g('stiffness_default'))
         self.k_max = (g('stiffness_max_translational'), g('stiffness_max_rotational'))
@@ -280,7 +282,7 @@ class ControllerNode(Node):
 
     def _home_posture(self):
         if self.posture == 'home':
-            return np.asarray(self.rm.home_q(self.task or 'drawing'), float)
+            return np.asarray(self.rm.home_q(self.task or 'empty'), float)
         if self.posture != 'initial':
             raise ValueError("controller: nullspace_posture must be 'initial' or 'home'")
         return np.zeros(len(self.joint_names))   # replaced at the first joint state
@@ -396,8 +398,9 @@ class ControllerNode(Node):
             self._read_joints(msg)
         except ValueError as exc:
             self._reject('rejected_joint_state', exc)
-            self._publish(self.law.tau_prev, t0)      # keep the loop going, hold torque
-            return
+            if self.started:                          # keep lockstep going: hold the torque
+                self._publish(self.law.tau_prev, t0)  # (before the first valid state there
+            return                                    # is none; the sim holds by itself)
         t = stamp_to_sec(msg.header.stamp)
         if t <= 0.0:
             t = time.monotonic()
