@@ -180,3 +180,42 @@ def test_step_with_joint_friction():
           f'overshoot {over * 100:.2f} %')
     assert err < 2e-3 and over <= 0.05
     assert err0 > 2 * err
+
+
+def run_push(k, push, t_end=4.0):
+    """Hold the start pose at stiffness k while a constant force pushes the tool (MuJoCo
+    xfrc_applied on the tool body: a physical push the controller does not know about)."""
+    sim = Simulation('empty')
+    rm = RobotModel('none')
+    law = CL.HybridForceImpedanceLaw(stiffness=[k] * 3 + [15.0] * 3, nullspace_stiffness=10.0,
+                                     nullspace_damping=2.0, q_nullspace=HOME_Q['empty'],
+                                     **friction_ff())
+    rm.update(sim.q.copy(), sim.dq.copy())
+    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
+    law.reset(tau_init=rm.gravity)
+    kk = CL.stiffness_matrix([k] * 3 + [15.0] * 3)
+    tool = sim.model.body('tool').id
+    for i in range(int(round(t_end / DT))):
+        q, dq = sim.q.copy(), sim.dq.copy()
+        rm.update(q, dq)
+        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
+                          rm.tcp_position, rm.tcp_quaternion, x0, quat0, np.zeros(6), kk,
+                          np.zeros(6), DT)
+        sim.data.xfrc_applied[tool, :3] = push
+        sim.step(tau)
+    rm.update(sim.q.copy(), sim.dq.copy())
+    return rm.tcp_position - x0
+
+
+def test_low_stiffness_is_visibly_softer_under_a_push():
+    """The same 4 N push along y: the arm yields like a spring of the commanded stiffness,
+    d = F_eff / K, with the same effective force F_eff at both stiffness levels (the
+    joint stiction left after the friction feed-forward takes ~1 N of the push)."""
+    push = np.array([0.0, 4.0, 0.0])
+    d40, d600 = run_push(40.0, push, 6.0), run_push(600.0, push)
+    f40, f600 = 40.0 * d40[1], 600.0 * d600[1]
+    print(f'4 N push along y: deflection at K=40 N/m {d40[1] * 1e3:.1f} mm, at K=600 N/m '
+          f'{d600[1] * 1e3:.2f} mm; K * d = {f40:.2f} N and {f600:.2f} N')
+    assert d40[1] > 10 * d600[1] > 0
+    assert f40 == pytest.approx(f600, rel=0.15)
+    assert 2.0 < f40 < 4.05 and 2.0 < f600 < 4.05
