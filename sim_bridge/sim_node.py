@@ -140,6 +140,8 @@ class SimNode(Node):
         super().__init__('lfd_sim', **kwargs)
         p = declare_parameters(self, PARAMS, default_params('lfd_sim', 'sim'))
         self.p = p
+        # MuJoCo's warnings into this node's log (not into ./MUJOCO_LOG.TXT)
+        mujoco.set_mju_user_warning(lambda text: self.get_logger().warn(f'MuJoCo: {text}'))
         scene = p['scene']
         q0 = None
         if p['initial_q']:
@@ -209,6 +211,7 @@ class SimNode(Node):
         self.msg_clock = Clock()
         self._q_buf, self._dq_buf = np.zeros(7), np.zeros(7)
         self._div_active = dict(self.div)
+        self._diverged_seen = 0
         self._listeners_checked = -10 ** 9
 
     def _make_interfaces(self):
@@ -369,6 +372,10 @@ class SimNode(Node):
             msg.velocity = dq.tolist()
             msg.effort = sim.tau_motor.tolist()
             self.pub_js.publish(msg)
+        if sim.n_diverged != self._diverged_seen:
+            self._diverged_seen = sim.n_diverged
+            self.get_logger().error(f'simulation diverged (NaN / huge acceleration): reset to '
+                                    f'the initial configuration ({sim.n_diverged} so far)')
         self._last_publish_wall = time.monotonic()
 
     def _check_listeners(self):
@@ -388,7 +395,8 @@ class SimNode(Node):
         return dict(self.counters, steps=self.step_count, sim_time=self.sim.time,
                     step_rate_hz=round(rate, 1), realtime_factor=round(rate * self.dt, 4),
                     mode=self.p['mode'], holding=self.sim.holding,
-                    teach_mode=self.sim.teach_mode, clipped_commands=self.sim.n_clipped)
+                    teach_mode=self.sim.teach_mode, clipped_commands=self.sim.n_clipped,
+                    diverged=self.sim.n_diverged)
 
     def _publish_stats(self):
         s = self.stats()

@@ -88,6 +88,9 @@ class Simulation:
         self.tau_command = np.zeros(7)          # last command after clipping [Nm]
         self.tau_motor = np.zeros(7)            # all motor torque of the last step [Nm]
         self.n_clipped = 0                      # steps whose command hit a torque limit
+        self.n_diverged = 0                     # numerical blow-ups (reset to q_initial)
+        self._bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                     mujoco.mjtWarning.mjWARN_BADQPOS)
         self._gravcomp_on = False
         self._tau_hold = np.zeros(7)
         self._clipped = np.zeros(7)
@@ -200,8 +203,26 @@ class Simulation:
             xfrc[3:] = self.hand_wrench[3:] + np.cross(lever, f)
         else:
             xfrc[:] = 0.0
+        t_next = d.time + m.opt.timestep
         mujoco.mj_step2(m, d)
+        if self._diverged(t_next):
+            return d.time
         self.sensor.read()
         np.add(d.qfrc_applied, d.qfrc_gravcomp, out=self.tau_motor)
         mujoco.mj_step1(m, d)
+        self._diverged(t_next)
         return d.time
+
+    def _diverged(self, t_next):
+        """MuJoCo resets the state to qpos0 (outside joint 4's range) and the time to 0
+        when it blows up (NaN / huge values); put the arm back at rest at its initial
+        configuration instead, at time ``t_next`` [s], and count it."""
+        warning = self.data.warning
+        if not any(warning[w].number for w in self._bad):
+            return False
+        for w in self._bad:
+            warning[w].number = 0
+        self.n_diverged += 1
+        self.data.time = t_next
+        self.reset()
+        return True

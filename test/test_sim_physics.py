@@ -223,6 +223,30 @@ def test_hold_clip_and_step_split():
     assert np.allclose(sim2.q, d.qpos, atol=1e-12) and np.allclose(sim2.dq, d.qvel, atol=1e-10)
 
 
+def test_a_numerical_blow_up_resets_to_the_initial_configuration():
+    warnings = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(warnings.append)    # not into ./MUJOCO_LOG.TXT
+    try:
+        _blow_up_twice()
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    assert len(warnings) == 2 and 'unstable' in warnings[0]
+
+
+def _blow_up_twice():
+    sim = Simulation('empty')
+    for k in range(2):
+        for _ in range(10):
+            sim.step()
+        t = sim.time
+        sim.data.qvel[1] = 1e12                # as after a NaN: MuJoCo gives up
+        sim.step()
+        assert sim.n_diverged == k + 1
+        assert sim.time == pytest.approx(t + 1e-3)     # time keeps running
+        assert np.array_equal(sim.q, sim.q_initial) and not sim.dq.any()
+
+
 def test_same_seed_same_run():
     runs = []
     for _ in range(2):
