@@ -25,9 +25,10 @@ Timing
 ``realtime``: a loop thread steps the physics at 1/timestep on the wall clock (absolute
 deadlines; after a scheduling hiccup of up to 0.25 s it catches up, beyond that the
 time is dropped and counted as an ``overrun``), zero-order hold of the latest command.
-A command older than ``command_timeout`` (or none yet) engages the *hold* (gravity compensation + joint
-spring-damper at the configuration where it started), like the arm's reflex; it is
-logged, counted (``stale_events``) and released by the next fresh command.
+A command older than ``command_timeout`` (or none yet) engages the *hold* (gravity
+compensation + joint spring-damper at the configuration where it started), like the
+arm's reflex; it is logged, counted (``stale_events``) and released by the next fresh
+command.
 
 ``lockstep``: the physics advances one step per valid command received, and the state
 of the new step is published right away: command k, computed by the controller from the
