@@ -84,7 +84,8 @@ PARAMS = {
                       choices=('',) + tuple(TOOLS)),
     'mode': ParamSpec('realtime (wall-clock 1 kHz) or lockstep (one step per command)',
                       choices=('realtime', 'lockstep')),
-    'initial_q': ParamSpec('initial joint angles, 7 values [rad]; [] = HOME_Q[scene]',
+    'initial_q': ParamSpec('initial joint angles, 7 values [rad]; [] = HOME_Q[scene]; '
+                           'run-time settable: used by the next sim/reset',
                            kind='double_array'),
     'timestep': ParamSpec('physics time step [s]', 1e-4, 0.01),
     'joint_damping_scale': ParamSpec('scale of the joint viscous damping [-]', 0.0, 100.0),
@@ -116,7 +117,7 @@ PARAMS = {
     'hold_stiffness': ParamSpec('hold joint stiffness, 7 values [Nm/rad]', kind='double_array'),
     'hold_damping': ParamSpec('hold joint damping, 7 values [Nm s/rad]', kind='double_array'),
 }
-_RUNTIME = {'teach_mode'}
+_RUNTIME = {'teach_mode', 'initial_q'}
 #: realtime: a loop that lags up to this much behind its wall-clock deadlines catches up
 #: (steps back to back); beyond it, the lost time is dropped and counted as an overrun.
 _MAX_LAG_NS = 250_000_000
@@ -234,7 +235,21 @@ class SimNode(Node):
             if param.name not in _RUNTIME:
                 return SetParametersResult(successful=False, reason=(
                     f'{param.name} is read at start-up only; restart lfd_sim to change it'))
+            if param.name == 'initial_q':
+                try:
+                    q0 = _vector(param.value, 7, 'initial_q')
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                if np.any(q0 < Q_LOWER) or np.any(q0 > Q_UPPER):
+                    return SetParametersResult(successful=False, reason=(
+                        f'initial_q outside the joint limits: {q0.tolist()}'))
         for param in params:
+            if param.name == 'initial_q':
+                # takes effect at the next sim/reset (the arm is not moved now)
+                with self.lock:
+                    self.sim.q_initial = _vector(param.value, 7, 'initial_q')
+                self.get_logger().info(f'initial_q = {np.round(self.sim.q_initial, 4).tolist()}'
+                                       ' (used by the next sim/reset)')
             if param.name == 'teach_mode':
                 with self.lock:
                     self.sim.set_teach_mode(bool(param.value))
