@@ -85,11 +85,14 @@ import sys, time
 import rclpy
 from rclpy.experimental import EventsExecutor
 from geometry_msgs.msg import PoseStamped
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from lfd_ros import qos
-from lfd_ros.ros_conversions import fill_pose_msg
 rclpy.init()
 node = rclpy.create_node('bench_setpoints')
+def on_sim_stats(m):           # the sim's own step rate, kept for the report
+    with open(sys.argv[1], 'w') as f:
+        f.write(m.data)
+node.create_subscription(String, 'sim/stats', on_sim_stats, qos.LATCHED)
 pub_pose = node.create_publisher(PoseStamped, 'lfd/desired_pose', qos.SETPOINT)
 pub_k = node.create_publisher(Float64MultiArray, 'lfd/stiffness', qos.SETPOINT)
 start = []
@@ -119,11 +122,20 @@ def _fmt(name, s):
             f'({s["ticks"]} ticks)')
 
 
+def _read_json(path):
+    try:
+        with open(path, encoding='utf-8') as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
 def run_baseline(seconds, tmp):
     out = os.path.join(tmp, 'baseline.json')
+    sim_out = os.path.join(tmp, 'sim_baseline.json')
     with ProcessGroup() as g:
-        sim = g.start('lfd_sim', params={'mode': 'realtime', 'scene': 'empty'})
-        sp = subprocess.Popen([sys.executable, '-c', SETPOINTS], env=g.env,
+        g.start('lfd_sim', params={'mode': 'realtime', 'scene': 'empty'})
+        sp = subprocess.Popen([sys.executable, '-c', SETPOINTS, sim_out], env=g.env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             subprocess.run([sys.executable, '-c', RESPONDER, str(seconds), out], env=g.env,
@@ -131,16 +143,16 @@ def run_baseline(seconds, tmp):
         finally:
             sp.terminate()
             sp.wait(5)
-        log = sim.log_text()
     with open(out, encoding='utf-8') as f:
-        return json.load(f), log
+        return json.load(f), _read_json(sim_out)
 
 
 def run_controller(seconds, tmp):
     out = os.path.join(tmp, 'controller.json')
+    sim_out = os.path.join(tmp, 'sim_controller.json')
     with ProcessGroup() as g:
         sim = g.start('lfd_sim', params={'mode': 'realtime', 'scene': 'empty'})
-        sp = subprocess.Popen([sys.executable, '-c', SETPOINTS], env=g.env,
+        sp = subprocess.Popen([sys.executable, '-c', SETPOINTS, sim_out], env=g.env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             ctl = g.start('lfd_controller', params={'stats_file': out, 'stats_period': 10.0,
@@ -155,7 +167,7 @@ def run_controller(seconds, tmp):
             sp.wait(5)
         log = sim.log_text()
     with open(out, encoding='utf-8') as f:
-        return json.load(f), log, ctl.log_text()
+        return json.load(f), log, _read_json(sim_out)
 
 
 def main(argv=None):
@@ -170,10 +182,15 @@ def main(argv=None):
         load = (float('nan'),) * 3
     print(f'machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} '
           f'{load[2]:.2f}')
-    base, _ = run_baseline(args.baseline_seconds, tmp)
+    base, sim_base = run_baseline(args.baseline_seconds, tmp)
     print(_fmt('baseline', base))
-    ctl, sim_log, _ = run_controller(args.seconds, tmp)
+    ctl, sim_log, sim_ctl = run_controller(args.seconds, tmp)
     print(_fmt('lfd_controller', ctl))
+    for name, st in (('baseline', sim_base), ('lfd_controller', sim_ctl)):
+        if st:
+            print(f'  lfd_sim during {name}: step rate {st.get("step_rate_hz")} Hz (last '
+                  f'stats period), realtime factor {st.get("realtime_factor")}, '
+                  f'{st.get("steps")} steps')
     for key in ('period_mean_ms', 'period_p99_jitter_ms', 'missed_fraction', 'compute_p50_ms',
                 'compute_p99_ms'):
         b = base[key]

@@ -7,7 +7,8 @@ simulation's lockstep mode this is what advances the loop), and publishes the to
 
 Subscribes
     ``/joint_states`` (sensor_msgs/JointState, read by joint *name*),
-    ``/ft_sensor/wrench`` (measured wrench the tool exerts on the environment),
+    ``/ft_sensor/wrench`` (measured wrench the tool exerts on the environment; only
+    while S has a force-controlled axis),
     ``/lfd/desired_pose``, ``/lfd/desired_wrench``, ``/lfd/stiffness``.
 Publishes
     ``/franka/effort_command`` (std_msgs/Float64MultiArray, 7 torques [Nm], in
@@ -256,7 +257,10 @@ class ControllerNode(Node):
                                              qos.COMMAND)
         self.pub_stats = self.create_publisher(String, 'lfd/controller/stats', qos.LATCHED)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, qos.STATE)
-        self.create_subscription(WrenchStamped, 'ft_sensor/wrench', self.on_ft, qos.STATE)
+        # the F/T wrench is only needed on force-controlled axes: without any, the 1 kHz
+        # subscription (half of the node's callbacks) is not created
+        self._ft_sub = None
+        self._ensure_ft_subscription()
         self.create_subscription(PoseStamped, 'lfd/desired_pose', self.on_desired_pose,
                                  qos.SETPOINT)
         self.create_subscription(WrenchStamped, 'lfd/desired_wrench', self.on_desired_wrench,
@@ -287,6 +291,11 @@ class ControllerNode(Node):
             raise ValueError("controller: nullspace_posture must be 'initial' or 'home'")
         return np.zeros(len(self.joint_names))   # replaced at the first joint state
 
+    def _ensure_ft_subscription(self):
+        if self._ft_sub is None and np.any(self.law.s):
+            self._ft_sub = self.create_subscription(WrenchStamped, 'ft_sensor/wrench',
+                                                    self.on_ft, qos.STATE)
+
     def _on_set_parameters(self, params):
         for p in params:
             if p.name not in RUNTIME_PARAMS:
@@ -295,6 +304,7 @@ class ControllerNode(Node):
             try:
                 if p.name == 'selection':
                     self.law.set_selection(p.value)
+                    self._ensure_ft_subscription()
                 elif p.name in ('force_feedback.kp', 'force_feedback.ki'):
                     v = np.asarray(p.value, float)
                     if v.size != 6 or not np.all(np.isfinite(v)) or np.any(v < 0):
