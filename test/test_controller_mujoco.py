@@ -141,8 +141,10 @@ def test_impact_and_saturation_bounded(runs):
     assert r['law'].n_nonfinite == 0
 
 
-def run_step(step, k, friction_scale=None, t_end=2.5):
-    """5 cm step at stiffness k in the empty scene (MuJoCo joint friction on)."""
+def run_empty(k, t_end, step=np.zeros(3), push=np.zeros(3), friction_scale=None):
+    """Empty scene, stiffness k: desired pose = start + ``step``, while a constant force
+    ``push`` [N] acts on the tool (MuJoCo xfrc_applied on the tool body: a physical push
+    the controller does not know about). Returns (start position, positions (n, 3))."""
     sim = Simulation('empty')
     rm = RobotModel('none')
     law = CL.HybridForceImpedanceLaw(stiffness=[k] * 3 + [15.0] * 3, nullspace_stiffness=10.0,
@@ -152,6 +154,7 @@ def run_step(step, k, friction_scale=None, t_end=2.5):
     x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
     law.reset(tau_init=rm.gravity)
     kk = CL.stiffness_matrix([k] * 3 + [15.0] * 3)
+    tool = sim.model.body('tool').id
     n = int(round(t_end / DT))
     pos = np.zeros((n, 3))
     for i in range(n):
@@ -160,8 +163,15 @@ def run_step(step, k, friction_scale=None, t_end=2.5):
         tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
                           rm.tcp_position, rm.tcp_quaternion, x0 + step, quat0, np.zeros(6), kk,
                           np.zeros(6), DT)
+        sim.data.xfrc_applied[tool, :3] = push
         sim.step(tau)
         pos[i] = rm.tcp_position
+    return x0, pos
+
+
+def run_step(step, k, friction_scale=None, t_end=2.5):
+    """Step response: (overshoot fraction, final error [m])."""
+    x0, pos = run_empty(k, t_end, step=step, friction_scale=friction_scale)
     axis = int(np.argmax(np.abs(step)))
     prog = (pos[:, axis] - x0[axis]) / step[axis]
     err = np.linalg.norm(pos - (x0 + step), axis=1)
@@ -183,28 +193,9 @@ def test_step_with_joint_friction():
 
 
 def run_push(k, push, t_end=4.0):
-    """Hold the start pose at stiffness k while a constant force pushes the tool (MuJoCo
-    xfrc_applied on the tool body: a physical push the controller does not know about)."""
-    sim = Simulation('empty')
-    rm = RobotModel('none')
-    law = CL.HybridForceImpedanceLaw(stiffness=[k] * 3 + [15.0] * 3, nullspace_stiffness=10.0,
-                                     nullspace_damping=2.0, q_nullspace=HOME_Q['empty'],
-                                     **friction_ff())
-    rm.update(sim.q.copy(), sim.dq.copy())
-    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
-    law.reset(tau_init=rm.gravity)
-    kk = CL.stiffness_matrix([k] * 3 + [15.0] * 3)
-    tool = sim.model.body('tool').id
-    for i in range(int(round(t_end / DT))):
-        q, dq = sim.q.copy(), sim.dq.copy()
-        rm.update(q, dq)
-        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
-                          rm.tcp_position, rm.tcp_quaternion, x0, quat0, np.zeros(6), kk,
-                          np.zeros(6), DT)
-        sim.data.xfrc_applied[tool, :3] = push
-        sim.step(tau)
-    rm.update(sim.q.copy(), sim.dq.copy())
-    return rm.tcp_position - x0
+    """Final deflection (3,) [m] under ``push`` while holding the start pose."""
+    x0, pos = run_empty(k, t_end, push=push)
+    return pos[-1] - x0
 
 
 def test_low_stiffness_is_visibly_softer_under_a_push():
