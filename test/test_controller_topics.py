@@ -123,6 +123,8 @@ class SetpointClient:
 
     # -- helpers ------------------------------------------------------------------------
     def record_wrench(self):
+        """Record every /ft_sensor/wrench message (1 kHz; deep queue: the raw signal
+        chatters at the ms scale, so 100 ms means need all of its samples)."""
         if self._wrench_sub is None:
             deep = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
             self._wrench_sub = self.node.create_subscription(
@@ -384,7 +386,8 @@ def _drawing_gains():
 @pytest.fixture(scope='module')
 def board_rig():
     rig = Rig('whiteboard', params_file=DRAWING_YAML,
-              controller_params={'force_feedback.kp': [0.0] * 6, 'force_feedback.ki': [0.0] * 6})
+              controller_params={'force_feedback.kp': [0.0] * 6, 'force_feedback.ki': [0.0] * 6,
+                                 'watchdog_timeout': 1.0})
     yield rig
     print(rig.ctl.log_text()[-1500:])
     rig.close()
@@ -410,6 +413,7 @@ def test_whiteboard_force_tracking_with_and_without_feedback(board_rig):
     log = board_rig.ctl.log_text()
     assert 'tool=pen task=drawing S=[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]' in log   # from tasks.yaml
     c.record_wrench()
+    assert wait_until(lambda: c.stats is not None, 15.0), 'no /lfd/controller/stats'
     p0, q0 = c.current_pose()
     assert p0[0] < scenes.BOARD_X
     results = {}
@@ -421,14 +425,20 @@ def test_whiteboard_force_tracking_with_and_without_feedback(board_rig):
                                                        'force_feedback.ki': ki}))
         p_start, _ = c.current_pose()
         p_start[0] = p0[0]
+        trips = c.stats['watchdog_trips']
         t0 = _press_and_draw(c, p_start, q0, direction)
+        c.wait_sim(0.05)
+        assert c.stats['watchdog_trips'] == trips, \
+            'setpoint stream interrupted for > 1 s of simulated time (machine overloaded?)'
         t, w = c.wrenches_since(t0)
         steady = (t - t0 > 3.2) & (t - t0 < 6.8)            # sliding, away from start/stop
         f = w[steady, 0]
         tt = t[steady]
-        # 100 ms means of the measured force along x
+        # 100 ms means of the measured force along x (windows with too few samples skipped)
         edges = np.arange(tt[0], tt[-1], 0.1)
-        means = np.array([f[(tt >= a) & (tt < a + 0.1)].mean() for a in edges[:-1]])
+        windows = [f[(tt >= a) & (tt < a + 0.1)] for a in edges[:-1]]
+        means = np.array([x.mean() for x in windows if x.size >= 50])
+        assert means.size >= 0.8 * len(windows), 'too few F/T samples received'
         static = w[(t - t0 > 2.5) & (t - t0 < 3.0), 0]
         dev = np.abs(means - 5.0)
         results[name] = (np.percentile(dev, 95), abs(f.mean() - 5.0),
