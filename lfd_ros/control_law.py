@@ -48,7 +48,11 @@ Null space (dynamically consistent)
     ``-N^T D_n dq`` can feed energy into the task-space motion (seen in the passivity test).
 Force axes
     The force-controlled axes get no spring, but optional damping ``D_f`` (default 0, as
-    (25)): without it the arm accelerates freely along S until contact.
+    (25)): without it the arm accelerates freely along S until contact. The PI terms of
+    (26) act only on axes in contact (``|F_m| >= contact_threshold``) and the integral is
+    clamped and frozen while the torque saturates (:class:`ForcePI`), so the approach is
+    driven by ``F_d`` alone and the arm does not hit the surface with a wound-up force.
+    The measured wrench is first-order low-pass filtered before the feedback.
 Joint friction feed-forward (optional)
     ``tau_fr = s (F_c tanh(tau_c / tau_eps) + F_v dq)`` with the identified Coulomb /
     viscous joint friction, where ``tau_c = J^T W + N^T tau_0`` is the torque the law asks
