@@ -143,15 +143,24 @@ class ExperimentClient:
         return self.wait_for(lambda: self.states.get(key) in values and self.states[key],
                              timeout, f'{key} in {values} (last: {self.states.get(key)!r})')
 
+    def wait_for_sim(self, timeout):
+        """Wait for the first /franka/ee_pose (its stamp may be 0 in lockstep)."""
+        self.wait_for(lambda: self._sim_time is not None, timeout,
+                      'lfd_sim to publish /franka/ee_pose')
+
     def wait_sim_time(self, dt, timeout):
         """Wait until simulated time advanced by ``dt`` [s]."""
-        t0 = self.wait_for(self.sim_time, timeout, 'the simulation (/franka/ee_pose)')
-        self.wait_for(lambda: (self.sim_time() or 0) >= t0 + dt, timeout,
+        self.wait_for_sim(timeout)
+        t0 = self.sim_time()
+        self.wait_for(lambda: self.sim_time() >= t0 + dt, timeout,
                       f'{dt} s of simulated time')
 
     # ------------------------------------------------------------------ actions
     def call(self, service, timeout=30.0, check=True):
-        """Call a std_srvs/Trigger service; returns its message (raises on failure)."""
+        """Call a std_srvs/Trigger service; returns its message (raises on failure).
+
+        With ``check=False`` returns ``(success, message)`` instead of raising.
+        """
         cli = self._clients.get(service)
         if cli is None:
             cli = self._clients[service] = self.node.create_client(Trigger, service)
@@ -165,7 +174,7 @@ class ExperimentClient:
         res = future.result()
         if check and not res.success:
             raise OrchestrationError(f'{service} failed: {res.message}')
-        return res.message
+        return res.message if check else (res.success, res.message)
 
     def set_params(self, node_name, values, timeout=10.0):
         """Set parameters of a remote node (``{name: value}``); raises if any is refused."""
@@ -174,7 +183,7 @@ class ExperimentClient:
             pc = self._param_clients[node_name] = AsyncParameterClient(self.node, node_name)
         if not pc.wait_for_services(timeout_sec=timeout):
             raise OrchestrationError(f'parameter services of {node_name} not available')
-        params = [Parameter(k, value=_param_value(v)) for k, v in values.items()]
+        params = [_parameter(k, v) for k, v in values.items()]
         future = pc.set_parameters(params)
         done = threading.Event()
         future.add_done_callback(lambda _f: done.set())
@@ -192,9 +201,8 @@ class ExperimentClient:
             rclpy.try_shutdown(context=self.context)
 
 
-def _param_value(v):
-    if isinstance(v, np.ndarray):
-        v = v.tolist()
-    if isinstance(v, (list, tuple)):
-        return [float(x) for x in v]
-    return v
+def _parameter(name, v):
+    """rclpy Parameter; lists are DOUBLE_ARRAY (an empty list would be inferred as bytes)."""
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return Parameter(name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
+    return Parameter(name, value=v)

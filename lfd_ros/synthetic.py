@@ -19,12 +19,12 @@ def smoothstep(u):
     return u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
 
 
-def watering_reference(phase, start=(0.40, 0.0, 0.35), tilt=np.pi / 3):
+def watering_reference(phase, start=(0.40, 0.0, 0.35), tilt=0.8):
     """Reference pose of the watering task at normalised phase ``phase`` in [0, 1].
 
     Returns position (n, 3) [m] and quaternion (n, 4) wxyz of the can's TCP in the
     conventions of ``lfd_ros.robot_model`` (TCP axes = base axes at the watering home
-    pose, spout along TCP +x): the can is raised 0.15 m, moved 0.2 m forward in x, tilted
+    pose, spout along TCP +x): the can is raised 0.10 m, moved 0.08 m forward in x, tilted
     by ``tilt`` [rad] about base y (spout down) and tilted back.
     """
     u = np.atleast_1d(np.asarray(phase, dtype=float))
@@ -33,7 +33,7 @@ def watering_reference(phase, start=(0.40, 0.0, 0.35), tilt=np.pi / 3):
     move = smoothstep((u - 0.15) / 0.35)
     tilt_in = smoothstep((u - 0.5) / 0.2)
     tilt_out = smoothstep((u - 0.8) / 0.2)
-    pos = start + np.stack([0.20 * move, 0.05 * np.sin(np.pi * move), 0.15 * raise_], axis=-1)
+    pos = start + np.stack([0.08 * move, 0.04 * np.sin(np.pi * move), 0.10 * raise_], axis=-1)
     angle_y = tilt * (tilt_in - tilt_out)
     quat = Q.quat_from_rotvec(np.stack([0 * u, angle_y, 0 * u], axis=-1))
     return pos, quat

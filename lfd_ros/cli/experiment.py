@@ -187,7 +187,7 @@ class RobotExperiment:
                          f'{g.domain_id}; logs in {g.log_dir}')
         sim = g.start('lfd_sim', params=sim_params)
         g.start('lfd_recorder', params={'demo_dir': self.bag_root, 'task': self.task})
-        client.wait_for(client.sim_time, 60, 'lfd_sim to publish /franka/ee_pose')
+        client.wait_for_sim(60)
         demo_dir = os.path.join(self.bag_root, self.task)
         have = os.path.isdir(demo_dir) and any(n.startswith('demo_') for n in os.listdir(demo_dir))
         if self.args.reuse and have:
@@ -238,7 +238,7 @@ class RobotExperiment:
             q0 = self._ik(dmp.start_position_, dmp.start_quaternion_)
             sim_params.update(mode='realtime', teach_mode=False, initial_q=list(q0))
             g.start('lfd_sim', params=sim_params, log_name='lfd_sim_realtime')
-            client.wait_for(client.sim_time, 60, 'lfd_sim (realtime) to publish')
+            client.wait_for_sim(60)
             variant = self.variants()[0]
             self.reproductions['realtime'] = self._reproduce(
                 g, client, variant, dmp.start_position_, dmp.start_quaternion_,
@@ -252,6 +252,7 @@ class RobotExperiment:
                    hold=None, reset=True):
         """One reproduction: returns a dict of the logged setpoints and the recorded bag."""
         from lfd_ros.bag_io import read_demonstration
+        from lfd_ros.experiment_client import OrchestrationError
         name = name or variant
         self._stop_controller()
         if reset:
@@ -268,7 +269,13 @@ class RobotExperiment:
         client.call('/recorder/start')
         client.setpoints.clear()
         client.states.pop('/lfd/playback/state', None)
-        client.call('/playback/start')
+        for _ in range(40):   # a freshly started playback may not have seen a pose yet
+            ok, msg = client.call('/playback/start', check=False)
+            if ok or 'no /franka/ee_pose' not in msg:
+                break
+            client.wait_sim_time(0.05, 60)
+        if not ok:
+            raise OrchestrationError(f'/playback/start failed: {msg}')
         tau = float(self.model.dmp.tau_)
         client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold))
         msg = client.call('/recorder/stop', timeout=60)
