@@ -199,9 +199,10 @@ class RobotExperiment:
             p.phase('demonstrate', f'{self.n_demos} demonstrations by lfd_demonstrator '
                                    '(teach mode, hand wrench)')
             demo_params = {'task': self.task, 'n_demos': self.n_demos, 'seed': self.args.seed,
-                           'use_sim_time': True}
-            if self.quick:
-                demo_params['quick'] = True
+                           'auto_start': False}
+            if self.quick:   # shorter demonstrations (the CI integration test)
+                demo_params.update({'watering.duration': 4.0, 'watering.pause_max': 0.4,
+                                    'drawing.segments': 2})
             demonstrator = g.start('lfd_demonstrator', params=demo_params)
             client.call('/demonstrator/run', timeout=1800 if not self.quick else 600)
             demonstrator.stop()
