@@ -58,6 +58,14 @@ controller:
     friction_torque_eps: 0.05        # [Nm]
     # added to J M^-1 J^T before inverting (bounded Lambda near singularities)
     inertia_regularization: 1.0e-6
+    # tracking form of (24) (Ott's Cartesian impedance tracking), impedance axes only:
+    # F_imp = K e + D (V_d - J dq) + Lambda(q) A_d with the reference twist V_d / acceleration
+    # A_d estimated from the pose setpoints (zero while holding). The thesis' literal (24)
+    # damps the absolute velocity (-D J dq): reference_velocity_damping: false and
+    # acceleration_feedforward: false; it lags a moving reference by ~K^-1 D V_d.
+    reference_velocity_damping: true
+    acceleration_feedforward: true
+    feedforward_filter_cutoff: 10.0  # [Hz] low-pass of the A_d estimate (0 = none)
     # pose setpoints older than this -> hold the measured pose, zero desired wrench [s]
     watchdog_timeout: 0.1
     # setpoint rendering: ramp from the current reference to each new setpoint over one

@@ -9,6 +9,7 @@ exerts on the environment*, so the thesis' minus signs of (23), (25), (26) disap
 
     tau = J^T [ (I - S) F_imp + S F_f ] + N^T tau_0 + tau_comp + tau_fr         (25)
     F_imp = [ K_p (x_d - x) ; K_o r(q_d * conj(q)) ] - D(K, Lambda) J dq        (24)
+          (tracking form, default: ... + D (V_d - J dq) + Lambda(q) A_d, see below)
     F_f   = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt  - D_f J dq          (26)
     tau_0 = K_n (q_n - q) - D_n N dq,   N^T = I - J^T Lambda J M^-1,  N dq = dq - J# J dq
 
@@ -28,6 +29,21 @@ Damping ("double diagonalisation", Albu-Schaeffer et al. 2003)
     current q, for a full symmetric K. The simpler ``2 zeta sqrt(K_ii Lambda_ii)`` ignores
     the translation/rotation coupling in Lambda and over/under-damps the coupled modes.
     It costs one Cholesky, one 6x6 inverse and one 6x6 eigh per tick.
+Tracking a moving reference (Ott's Cartesian impedance tracking)
+    (24) damps the *absolute* TCP twist, so a reference moving at V_d is followed with a
+    lag of about ``K^-1 D V_d`` (with critical damping ``2 sqrt(Lambda/K) V_d``: ~1.4 cm
+    at 0.1 m/s and 600 N/m, ~0.06 rad at 0.5 rad/s and 15 Nm/rad). With
+    ``reference_velocity_damping`` the damper acts on the twist *error* ``V_d - J dq``,
+    and with ``acceleration_feedforward`` ``Lambda(q) A_d`` is added (the Coriolis part of
+    the task-space feed-forward is ignored), both on the impedance axes (I - S) only. V_d,
+    A_d (twist and its derivative of the rendered reference, base axes: linear velocity
+    [m/s], angular velocity [rad/s]) come from :class:`ReferenceTwistEstimator`. With the
+    reference at rest (V_d = A_d = 0) the law is exactly (24). Passivity: the tracking
+    terms ``D V_d + Lambda A_d`` are an external input, so with a *moving* reference the
+    loop is not passive with respect to the reference (the standard situation of tracking
+    control); they vanish when the reference is at rest, where the passivity argument
+    below holds unchanged. The tank keeps harvesting ``dt v^T D v`` of the damper as
+    before (thesis-literal: both flags false).
 Passivity of stiffness changes: an energy tank (Ferraguti et al. 2013)
     Raising K by dK while the spring is stretched by e injects ``0.5 e^T dK e`` into the
     loop; a variable-stiffness schedule can pump energy (the thesis lists its missing
@@ -79,7 +95,7 @@ __all__ = [
     'orientation_error', 'task_space_inertia', 'critical_damping', 'nullspace_torque',
     'limit_torque', 'stiffness_matrix', 'selection_matrix',
     'LowPassFilter', 'ForcePI', 'EnergyTank', 'VectorInterpolator',
-    'QuaternionInterpolator', 'ControlOutput', 'HybridForceImpedanceLaw',
+    'QuaternionInterpolator', 'ReferenceTwistEstimator', 'ControlOutput', 'HybridForceImpedanceLaw',
 ]
 
 #: Franka Panda joint torque limits [Nm] (used when the caller gives none).
@@ -551,6 +567,94 @@ class QuaternionInterpolator(VectorInterpolator):
         self.value /= math.sqrt(float(np.dot(self.value, self.value)))
 
 
+class ReferenceTwistEstimator:
+    """Twist and acceleration of the rendered pose reference, from its setpoint stream.
+
+    The interpolators render each setpoint by a linear / slerp ramp from the previous one
+    over one estimated setpoint period ``T``; that ramp's velocity is
+    ``(p_k - p_{k-1}) / T`` and ``rotvec(q_k * conj(q_{k-1})) / T`` (base axes), which is
+    what this class returns, so V_d is consistent with the reference the law tracks. The
+    acceleration is the difference of successive velocities over ``T``, first-order
+    low-pass filtered (cut-off ``filter_cutoff`` [Hz], at the setpoint rate).
+
+    Both are zero after :meth:`reset` (start, watchdog hold), on the first setpoint after
+    it, when the arrival interval is outside ``[min_period, max_period]`` (a gap or a
+    duplicate), and once no setpoint has arrived for ``2 T`` (the ramp has ended, the
+    reference stands still). The acceleration is also zero on the first velocity after
+    any of these.
+
+    Parameters
+    ----------
+    min_period, max_period : float
+        Accepted setpoint arrival interval [s].
+    filter_cutoff : float
+        Low-pass cut-off of the acceleration [Hz] (<= 0: unfiltered).
+    """
+
+    def __init__(self, min_period=0.001, max_period=0.05, filter_cutoff=10.0):
+        self.min_period, self.max_period = float(min_period), float(max_period)
+        self.twist = np.zeros(6)        # [m/s x3, rad/s x3]
+        self.accel = np.zeros(6)        # [m/s^2 x3, rad/s^2 x3]
+        self._zero = np.zeros(6)
+        self._pos = np.zeros(3)
+        self._quat = np.zeros(4)
+        self._dv = np.zeros(6)
+        self._filter = LowPassFilter(6, filter_cutoff)
+        self.period = 0.0
+        self.t_last = None
+        self.have_prev = False          # a previous setpoint to difference against
+        self.have_twist = False         # self.twist is a valid estimate
+        self.have_accel = False
+
+    def reset(self):
+        """Forget everything: twist and acceleration zero until two fresh setpoints."""
+        self.twist[:] = 0.0
+        self.accel[:] = 0.0
+        self._filter.reset()
+        self.t_last = None
+        self.have_prev = self.have_twist = self.have_accel = False
+
+    def push(self, t, position, quaternion, period):
+        """Setpoint ``(position [m] (3,), quaternion (w,x,y,z) (4,))`` arrived at ``t`` [s].
+
+        ``period`` [s] is the ramp duration the interpolator uses for it.
+        """
+        dt_arr = None if self.t_last is None else t - self.t_last
+        ok = (self.have_prev and dt_arr is not None and period > 0.0
+              and self.min_period <= dt_arr <= self.max_period)
+        if ok:
+            inv = 1.0 / period
+            if self.have_twist:
+                self._dv[:] = self.twist        # previous velocity
+            np.subtract(position, self._pos, out=self.twist[:3])
+            orientation_error(quaternion, self._quat, out=self.twist[3:])
+            self.twist *= inv
+            if self.have_twist:
+                np.subtract(self.twist, self._dv, out=self._dv)
+                self._dv *= inv
+                self.accel[:] = self._filter.update(self._dv, period)
+                self.have_accel = True
+            else:
+                self.accel[:] = 0.0
+            self.have_twist = True
+        else:
+            self.twist[:] = 0.0
+            self.accel[:] = 0.0
+            self._filter.reset()
+            self.have_twist = self.have_accel = False
+        self._pos[:] = position
+        self._quat[:] = quaternion
+        self.have_prev = True
+        self.t_last = t
+        self.period = period
+
+    def sample(self, t):
+        """``(twist (6,), accel (6,))`` of the reference at ``t`` [s] (internal buffers)."""
+        if not self.have_twist or t - self.t_last > 2.0 * self.period:
+            return self._zero, self._zero
+        return self.twist, (self.accel if self.have_accel else self._zero)
+
+
 # ---------------------------------------------------------------------------------------
 # The law
 # ---------------------------------------------------------------------------------------
@@ -609,6 +713,11 @@ class HybridForceImpedanceLaw:
         Coulomb friction F_c [Nm] and viscous friction F_v [Nm s/rad] of the joints.
     friction_torque_eps : float
         Torque scale of the smooth sign ``tanh(tau_c / tau_eps)`` [Nm].
+    reference_velocity_damping : bool
+        Damp the twist error ``V_d - J dq`` (True) instead of ``-J dq`` (False, the
+        thesis' literal (24)); see the module docstring.
+    acceleration_feedforward : bool
+        Add ``(I - S) Lambda(q) A_d``.
     """
 
     def __init__(self, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
@@ -619,8 +728,11 @@ class HybridForceImpedanceLaw:
                  torque_rate_limit=TORQUE_RATE_LIMIT_PANDA, coriolis_compensation=True,
                  tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6,
                  friction_compensation=0.0, friction_coulomb=0.0, friction_viscous=0.0,
-                 friction_torque_eps=0.05):
+                 friction_torque_eps=0.05, reference_velocity_damping=True,
+                 acceleration_feedforward=True):
         n = int(n_joints)
+        self.reference_velocity_damping = bool(reference_velocity_damping)
+        self.acceleration_feedforward = bool(acceleration_feedforward)
         self.n = n
         self.s = selection_matrix(selection)
         self.p = 1.0 - self.s
@@ -660,6 +772,8 @@ class HybridForceImpedanceLaw:
         self._tau_raw = np.zeros(n)
         self._err = np.zeros(6)
         self._vel = np.zeros(6)
+        self._verr = np.zeros(6)
+        self._ff = np.zeros(6)
         self._wrench = np.zeros(6)
         self._tau0 = np.zeros(n)
         self._kp = np.zeros((6, 6))
@@ -688,7 +802,8 @@ class HybridForceImpedanceLaw:
 
     # -- the law ------------------------------------------------------------------------
     def compute(self, q, dq, jacobian, mass_matrix, nonlinear, gravity, position, quaternion,
-                position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas, dt):
+                position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas, dt,
+                twist_d=None, accel_d=None):
         """One control tick: joint torque command (25)-(26), limited.
 
         Parameters
@@ -715,6 +830,10 @@ class HybridForceImpedanceLaw:
             Measured wrench, same convention as ``wrench_d`` [N, Nm].
         dt : float
             Time since the previous tick [s].
+        twist_d, accel_d : ndarray, shape (6,), optional
+            Twist [m/s, rad/s] and its derivative [m/s^2, rad/s^2] of the desired pose
+            (base axes), used on the impedance axes if ``reference_velocity_damping`` /
+            ``acceleration_feedforward``; None = reference at rest.
 
         Returns
         -------
@@ -727,7 +846,7 @@ class HybridForceImpedanceLaw:
         try:
             self._compute_raw(q, dq, jacobian, mass_matrix, nonlinear, gravity, position,
                               quaternion, position_d, quaternion_d, wrench_d, stiffness_d,
-                              wrench_meas, dt)
+                              wrench_meas, dt, twist_d, accel_d)
             ok = bool(np.all(np.isfinite(self._tau_raw)))
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             ok = False
@@ -767,7 +886,7 @@ class HybridForceImpedanceLaw:
 
     def _compute_raw(self, q, dq, jacobian, mass_matrix, nonlinear, gravity, position,
                      quaternion, position_d, quaternion_d, wrench_d, stiffness_d, wrench_meas,
-                     dt):
+                     dt, twist_d=None, accel_d=None):
         err, vel, w = self._err, self._vel, self._wrench
         # (24): spring elongation and TCP twist (J dq)
         np.subtract(position_d, position, out=err[:3])
@@ -782,9 +901,19 @@ class HybridForceImpedanceLaw:
         d = critical_damping(self.k, r, r_inv, self.zeta)
         d *= self._pp
         self.damping[:] = d
-        # F_imp on the impedance axes: K e - D v
+        # F_imp on the impedance axes: K e - D v, or K e + D (v_d - v) + Lambda a_d
+        # (tracking form; d and the product with p keep it off the S axes)
         np.dot(self.k, err, out=w)
-        w -= d @ vel
+        verr = self._verr
+        if twist_d is not None and self.reference_velocity_damping:
+            np.subtract(twist_d, vel, out=verr)
+        else:
+            np.negative(vel, out=verr)
+        w += d @ verr
+        if accel_d is not None and self.acceleration_feedforward:
+            np.dot(lam, accel_d, out=self._ff)
+            self._ff *= self.p
+            w += self._ff
         self.tank.harvest(dt * float(vel @ (d @ vel)))
         # (26): force feedback on S axes (measured wrench low-pass filtered)
         if np.any(self.s):

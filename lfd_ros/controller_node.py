@@ -23,7 +23,10 @@ current reference to the newest setpoint over one measured setpoint period (sler
 the orientation), see :class:`lfd_ros.control_law.VectorInterpolator`. If no pose
 setpoint arrives for ``watchdog_timeout`` s, the controller latches the *measured* pose
 at that moment and holds it with zero desired wrench (the S axes then fall back to
-impedance control) until setpoints resume. Malformed setpoints are logged, counted and
+impedance control) until setpoints resume. The reference twist and acceleration for the tracking form of (24)
+(``reference_velocity_damping``, ``acceleration_feedforward``) are estimated from the
+same pose setpoints by :class:`lfd_ros.control_law.ReferenceTwistEstimator` (zero while
+holding). Malformed setpoints are logged, counted and
 dropped; they never reach the law.
 """
 import json
@@ -41,7 +44,8 @@ from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros import qos
 from lfd_ros.control_law import (HybridForceImpedanceLaw, QuaternionInterpolator,
-                                 VectorInterpolator, selection_matrix, stiffness_matrix)
+                                 ReferenceTwistEstimator, VectorInterpolator,
+                                 selection_matrix, stiffness_matrix)
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
                                      pose_from_msg, stamp_to_sec, wrench_from_msg)
@@ -95,6 +99,14 @@ PARAMS = {
         0.0, 1.0),
     'friction_torque_eps': ParamSpec('torque scale of the smooth Coulomb sign '
                                      'tanh(tau_c / eps) [Nm]', 1e-4, 10.0),
+    'reference_velocity_damping': ParamSpec(
+        'damp the twist error V_d - J dq of the reference (true, tracking) instead of '
+        '-J dq (false, the thesis literal (24))'),
+    'acceleration_feedforward': ParamSpec(
+        'add Lambda(q) A_d of the reference acceleration on the impedance axes'),
+    'feedforward_filter_cutoff': ParamSpec(
+        'low-pass cut-off of the reference acceleration estimate [Hz] (0 = none)',
+        0.0, 1000.0),
     'watchdog_timeout': ParamSpec('pose setpoints older than this -> hold the measured pose [s]',
                                   0.005, 10.0),
     'interpolation.min_period': ParamSpec('shortest setpoint ramp [s]', 0.0, 1.0),
@@ -220,7 +232,9 @@ class ControllerNode(Node):
             tank_min=g('energy_tank.min'), regularization=g('inertia_regularization'),
             friction_compensation=g('friction_compensation'),
             friction_coulomb=rm.JOINT_FRICTION, friction_viscous=rm.JOINT_DAMPING,
-            friction_torque_eps=g('friction_torque_eps'))
+            friction_torque_eps=g('friction_torque_eps'),
+            reference_velocity_damping=g('reference_velocity_damping'),
+            acceleration_feedforward=g('acceleration_feedforward'))
         self.timeout = g('watchdog_timeout')
         ip = dict(min_period=g('interpolation.min_period'),
                   max_period=g('interpolation.max_period'),
@@ -231,6 +245,10 @@ class ControllerNode(Node):
         self.ref_k = VectorInterpolator((6, 6), **ip)
         self.ref_wrench.reset(np.zeros(6))
         self.ref_k.reset(self.k_default)
+        self.ref_twist = ReferenceTwistEstimator(
+            ip['min_period'], ip['max_period'], g('feedforward_filter_cutoff'))
+        self._use_twist = (self.law.reference_velocity_damping
+                           or self.law.acceleration_feedforward)
         # -- state --------------------------------------------------------------------
         self.t_now = None            # controller clock [s] (latest joint-state stamp)
         self.t_pose = None           # arrival of the latest pose setpoint
@@ -347,6 +365,7 @@ class ControllerNode(Node):
         t = self.t_now
         self.ref_pos.push(t, pos)
         self.ref_quat.push(t, quat)
+        self.ref_twist.push(t, pos, quat, self.ref_pos.period)
         self.t_pose = t
         self.counts['setpoints_pose'] += 1
         if not self.pose_active:
@@ -430,10 +449,11 @@ class ControllerNode(Node):
             self.ref_wrench.reset(np.zeros(6))
             self.counts['wrench_timeouts'] += 1
         law = self.law
+        twist_d, accel_d = self.ref_twist.sample(t) if self._use_twist else (None, None)
         tau = law.compute(self.q, self.dq, m.jacobian, m.mass_matrix, m.nonlinear, m.gravity,
                           m.tcp_position, m.tcp_quaternion, self.ref_pos.sample(t),
                           self.ref_quat.sample(t), self.ref_wrench.sample(t),
-                          self.ref_k.sample(t), self.wrench_meas, dt)
+                          self.ref_k.sample(t), self.wrench_meas, dt, twist_d, accel_d)
         last = law.last
         if last.saturated:
             self.counts['saturated_ticks'] += 1
@@ -456,6 +476,7 @@ class ControllerNode(Node):
         self.started = True
         self.ref_pos.reset(m.tcp_position)
         self.ref_quat.reset(m.tcp_quaternion)
+        self.ref_twist.reset()
         if self.posture == 'initial':
             self.law.q_null[:] = self.q
         self.law.reset(tau_init=m.gravity)
@@ -466,6 +487,7 @@ class ControllerNode(Node):
         self.counts['watchdog_trips'] += 1
         self.ref_pos.reset(m.tcp_position)
         self.ref_quat.reset(m.tcp_quaternion)
+        self.ref_twist.reset()
         self.ref_wrench.reset(np.zeros(6))
         self.wrench_active = False
         self.law.force_pi.reset()

@@ -584,3 +584,136 @@ def test_force_control_against_wall_feedforward_and_pi(robot):
         assert f.min() > 0.0                                    # in contact, pushing
     assert res['ff'] > 0.5              # the bias really spoils the feed-forward force
     assert res['pi'] < 0.1
+
+
+# ---------------------------------------------------------------------------------------
+# tracking a moving reference: damping the twist error + acceleration feed-forward
+# ---------------------------------------------------------------------------------------
+
+def test_reference_twist_estimator_matches_the_ramp_velocity():
+    """Against the analytic twist of a known motion, and the zeroing rules."""
+    est = CL.ReferenceTwistEstimator(min_period=0.001, max_period=0.05, filter_cutoff=0.0)
+    v = np.array([0.1, -0.05, 0.02])
+    w = np.array([0.1, 0.5, -0.2])                       # constant base-axes angular velocity
+    a = np.array([0.3, 0.0, -0.1])                       # constant linear acceleration
+    rng = np.random.default_rng(11)
+    q0 = random_quat(rng)
+    tp = 0.01
+    for k in range(20):
+        t = k * tp
+        pos = v * t + 0.5 * a * t * t
+        quat = Q.multiply(Q.quat_from_rotvec(w * t), q0)
+        est.push(t, pos, quat, tp)
+        twist, acc = est.sample(t + 0.5 * tp)
+        if k == 0:
+            assert not twist.any() and not acc.any()      # first setpoint: zero
+        else:
+            # the ramp from setpoint k-1 to k: mean velocity over that interval
+            np.testing.assert_allclose(twist[:3], v + a * (t - 0.5 * tp), atol=1e-12)
+            np.testing.assert_allclose(twist[3:], w, atol=1e-10)
+        if k >= 2:
+            np.testing.assert_allclose(acc[:3], a, atol=1e-9)
+            np.testing.assert_allclose(acc[3:], 0.0, atol=1e-7)
+    # stale (no setpoint for > 2 periods): the reference stands still
+    assert not np.any(est.sample(t + 3 * tp)[0])
+    # an arrival gap beyond max_period: zero, and the next one starts a fresh estimate
+    est.push(t + 0.2, pos, quat, tp)
+    assert not np.any(est.sample(t + 0.2)[0])
+    est.push(t + 0.21, pos + v * tp, quat, tp)
+    np.testing.assert_allclose(est.sample(t + 0.21)[0][:3], v, atol=1e-12)
+    assert not np.any(est.sample(t + 0.21)[1])          # first velocity: no acceleration
+    est.reset()
+    assert not np.any(est.sample(t + 0.215)[0])
+
+
+def test_reference_at_rest_gives_the_same_torque(robot):
+    """V_d = A_d = 0: the tracking form is exactly the thesis' (24), with a moving arm."""
+    rng = np.random.default_rng(12)
+    q, x, quat = _state(robot, rng)
+    dq = rng.normal(scale=0.3, size=7)
+    taus = []
+    for flags, extra in ((dict(reference_velocity_damping=False, acceleration_feedforward=False),
+                          {}),
+                         (dict(), dict(twist_d=np.zeros(6), accel_d=np.zeros(6))),
+                         (dict(), {})):
+        law = make_law(q_nullspace=q, torque_rate_limit=1e9, **flags)
+        robot.update(q, dq)
+        law.reset(tau_init=robot.gravity)
+        taus.append(law.compute(q, dq, robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                                robot.gravity, robot.tcp_position, robot.tcp_quaternion,
+                                x + [0.01, 0, -0.005], quat, np.zeros(6),
+                                CL.stiffness_matrix([600.0] * 3 + [15.0] * 3), np.zeros(6),
+                                DT, **extra).copy())
+    np.testing.assert_array_equal(taus[1], taus[0])
+    np.testing.assert_array_equal(taus[2], taus[0])
+    # and a non-zero V_d adds exactly J^T (I - S) D V_d (S = 0 here)
+    law = make_law(q_nullspace=q, torque_rate_limit=1e9, acceleration_feedforward=False)
+    robot.update(q, dq)
+    law.reset(tau_init=robot.gravity)
+    vd = np.array([0.1, 0.0, 0.0, 0.0, 0.5, 0.0])
+    tau_v = law.compute(q, dq, robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                        robot.gravity, robot.tcp_position, robot.tcp_quaternion,
+                        x + [0.01, 0, -0.005], quat, np.zeros(6),
+                        CL.stiffness_matrix([600.0] * 3 + [15.0] * 3), np.zeros(6), DT,
+                        twist_d=vd).copy()
+    np.testing.assert_allclose(tau_v - taus[0], robot.jacobian.T @ (law.damping @ vd),
+                               atol=1e-9)
+
+
+def _track(robot, law, x0, quat0, steps, setpoint_period=0.01):
+    """Smooth moving reference streamed at 100 Hz through the controller's interpolators
+    and twist estimator: x = x0 + 0.05 sin(2 t) (peak 0.1 m/s), rotation about base y by
+    0.25 sin(2 t) rad (peak 0.5 rad/s). Returns the pose errors against the rendered
+    reference after 0.5 s: (position error (m,3) [m], orientation error (m,3) [rad])."""
+    plant = Plant(robot, HOME_Q['empty'])
+    robot.update(plant.q, plant.dq)
+    law.reset(tau_init=robot.gravity)
+    ip = dict(min_period=0.001, max_period=0.05, initial_period=setpoint_period)
+    ref_p, ref_q = CL.VectorInterpolator((3,), **ip), CL.QuaternionInterpolator(**ip)
+    ref_p.reset(x0)
+    ref_q.reset(quat0)
+    est = CL.ReferenceTwistEstimator(0.001, 0.05, filter_cutoff=10.0)
+    every = int(round(setpoint_period / DT))
+    k = CL.stiffness_matrix([600.0] * 3 + [15.0] * 3)
+    ep, eo = [], []
+    for i in range(steps):
+        t = i * DT
+        if i % every == 0:
+            s = np.sin(2.0 * t)
+            pos = x0 + [0.05 * s, 0.0, 0.0]
+            quat = Q.multiply(Q.quat_from_rotvec([0.0, 0.25 * s, 0.0]), quat0)
+            ref_p.push(t, pos)
+            ref_q.push(t, quat)
+            est.push(t, pos, quat, ref_p.period)
+        robot.update(plant.q, plant.dq)
+        x, quat_m = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+        xd, qd = ref_p.sample(t).copy(), ref_q.sample(t).copy()
+        twist, acc = est.sample(t)
+        tau = law.compute(plant.q, plant.dq, robot.jacobian, robot.mass_matrix,
+                          robot.nonlinear, robot.gravity, x, quat_m, xd, qd, np.zeros(6), k,
+                          np.zeros(6), DT, twist, acc).copy()
+        if t >= 0.5:
+            ep.append(xd - x)
+            eo.append(CL.orientation_error(qd, quat_m))
+        plant.step(tau)
+    return np.array(ep), np.array(eo)
+
+
+def test_tracking_a_moving_reference_3x_better_than_thesis_literal(robot):
+    robot.update(HOME_Q['empty'], np.zeros(7))
+    x0, quat0 = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
+    rms = {}
+    for name, flags in (('literal', dict(reference_velocity_damping=False,
+                                         acceleration_feedforward=False)),
+                        ('tracking', dict())):
+        law = make_law(stiffness=[600.0] * 3 + [15.0] * 3, **flags)
+        ep, eo = _track(robot, law, x0, quat0, 3000)
+        rms[name] = (np.sqrt(np.mean(ep[:, 0] ** 2)), np.sqrt(np.mean(eo[:, 1] ** 2)),
+                     np.sqrt(np.mean(np.sum(ep ** 2, 1))), np.sqrt(np.mean(np.sum(eo ** 2, 1))))
+        print(f'{name}: RMS x {rms[name][0] * 1e3:.3f} mm, theta_y {rms[name][1]:.4f} rad, '
+              f'|p| {rms[name][2] * 1e3:.3f} mm, |r| {rms[name][3]:.4f} rad')
+    lit, trk = rms['literal'], rms['tracking']
+    # the literal law lags by ~D v / K: several mm and a few 1e-2 rad (the check can fail)
+    assert lit[0] > 3e-3 and lit[1] > 1e-2
+    for i in range(4):
+        assert trk[i] * 3.0 <= lit[i]
