@@ -152,6 +152,8 @@ class ProcessGroup:
         cmd = node_command(executable, params, params_file, remap, name)
         proc = NodeProcess(log_name or name or executable, cmd, self.env, self.log_dir)
         self.procs.append(proc)
+        with open(os.path.join(self.log_dir, 'pids'), 'a', encoding='utf-8') as f:
+            f.write(f'{proc.pid} {proc.name}\n')   # for anyone checking for orphans
         return proc
 
     def stop_all(self):
