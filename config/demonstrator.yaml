@@ -28,6 +28,7 @@ demonstrator:
       force_ki: 20.0          # [1/s] integral on the felt contact force (pressing)
       force_filter_time: 0.05 # [s] low-pass of the felt contact force
       force_integral_limit: 10.0     # [N]
+      contact_threshold: 0.3  # [N] felt force = on the board (the force integral runs)
       max_force: 60.0         # [N]  per component
       max_torque: 8.0         # [Nm] per component
     watering:
@@ -65,7 +66,7 @@ demonstrator:
       touch_force: 1.0        # force while touching before/after drawing [N]
       lift: 0.03              # pen distance from the board between demonstrations [m]
       approach: 1.2           # move onto the board [s]
-      settle: 0.3             # [s]
+      settle: 0.6             # still on the board before recording [s]
       ramp: 0.5               # press force ramps inside the recording [s]
       lead: 0.2               # [s]
       pause_min: 0.3          # one pause per demonstration, at a corner [s]

@@ -97,6 +97,7 @@ PARAMS = {
     'hand.force_filter_time': ParamSpec('time constant of the felt contact force [s]',
                                         0.0, 10.0),
     'hand.force_integral_limit': ParamSpec('clamp of the force integral [N]', 0.0, 1e3),
+    'hand.contact_threshold': ParamSpec('felt force that counts as contact [N]', 0.0, 100.0),
     'hand.max_force': ParamSpec('per-component clip of the hand force [N]', 0.0, 1e4),
     'hand.max_torque': ParamSpec('per-component clip of the hand torque [Nm]', 0.0, 1e3),
     # watering (demo_tasks.WateringTask)

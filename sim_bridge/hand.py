@@ -19,13 +19,16 @@ only the tool-environment contact):
     \\tau = K_r\\, 2 \\log(q_d \\bar q) + D_r (\\omega_d - \\omega)
 
 (the slow integral, clamped, is the person watching the line and correcting an offset
-that joint friction leaves), and, when a press force :math:`f_d` is given, :math:`f_d + I` added along the press
-direction, with :math:`\\dot I = k_i (f_d - \\bar f)`, :math:`|I| \\le I_{max}` (the
-target on the press axis is then the contact surface; before contact the integral makes
-the hand push harder until it feels the board, as a person does, which also overcomes
-the joints' stiction); :math:`\\bar f` is the measured contact force through
-a first-order low-pass of time constant ``force_filter_time`` (what a person feels is
-an average; MuJoCo's sliding contact chatters at a few hundred Hz, see the demonstrator
+that joint friction leaves), and, when a press force :math:`f_d` is given,
+:math:`f_d + I` added along the press direction, with
+:math:`\\dot I = k_i (f_d - \\bar f)`, :math:`|I| \\le I_{max}` (the target on the press
+axis is then the contact surface). The integral runs while the pen is felt on the board
+(:math:`\\bar f \\ge` ``contact_threshold``) or the target is at rest on the surface
+(then, not feeling the board, the hand pushes harder, as a person does, which also
+overcomes the joints' stiction) -- not during the approach, where it would wind up and
+slam the pen onto the board. :math:`\\bar f` is the measured contact force through a
+first-order low-pass of time constant ``force_filter_time`` (what a person feels is an
+average; MuJoCo's sliding contact chatters at a few hundred Hz, see the demonstrator
 docs). Force and torque are clipped to what a hand can do.
 
 Velocities come from the published pose by backward differences in simulated time
@@ -76,15 +79,17 @@ class HandGains:
     force_ki : float [1/s]. Integral gain on the contact-force error.
     force_filter_time : float [s]. Time constant of the felt (low-passed) contact force.
     force_integral_limit : float [N]. Clamp of the integral correction.
+    contact_threshold : float [N]. Felt force above which the pen counts as on the board.
     max_force : float [N]. max_torque : float [Nm]. Per-component clip of the output.
     """
 
     __slots__ = ('k_pos', 'd_pos', 'k_rot', 'd_rot', 'ki_pos', 'position_integral_limit',
                  'force_ki', 'force_filter_time',
-                 'force_integral_limit', 'max_force', 'max_torque')
+                 'force_integral_limit', 'contact_threshold', 'max_force', 'max_torque')
 
     def __init__(self, k_pos=1000.0, d_pos=150.0, k_rot=40.0, d_rot=4.0, ki_pos=3000.0,
-                 position_integral_limit=8.0, force_ki=20.0, force_filter_time=0.05, force_integral_limit=10.0,
+                 position_integral_limit=8.0, force_ki=20.0, force_filter_time=0.05,
+                 force_integral_limit=10.0, contact_threshold=0.3,
                  max_force=60.0, max_torque=8.0):
         self.k_pos, self.d_pos = float(k_pos), float(d_pos)
         self.k_rot, self.d_rot = float(k_rot), float(d_rot)
@@ -93,6 +98,7 @@ class HandGains:
         self.force_ki = float(force_ki)
         self.force_filter_time = float(force_filter_time)
         self.force_integral_limit = float(force_integral_limit)
+        self.contact_threshold = float(contact_threshold)
         self.max_force, self.max_torque = float(max_force), float(max_torque)
 
 
@@ -162,8 +168,10 @@ class TeacherHand:
         alpha = 1.0 if tf <= dt else dt / tf
         self.felt_force += alpha * (measured_press - self.felt_force)
         if pressing:
-            self.integral = _clip(self.integral + g.force_ki * dt * (press - self.felt_force),
-                                  g.force_integral_limit)
+            if self.felt_force >= g.contact_threshold or abs(target_velocity[a]) < 1e-3:
+                self.integral = _clip(
+                    self.integral + g.force_ki * dt * (press - self.felt_force),
+                    g.force_integral_limit)
             out[a] += s * (press + self.integral)
         elif self.integral:
             self.integral = 0.0
