@@ -12,6 +12,7 @@ lfd_sim:
     ft_noise_force: 0.03          # F/T noise std [N]
     ft_noise_torque: 0.0015       # F/T noise std [Nm]
     ft_bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # F/T offset [N, Nm]
+    ft_filter_cutoff: 60.0        # the sensor's internal low-pass [Hz] (2 x first order); 0 = raw
     ft_inertia_compensation: true # remove the tool's inertial wrench too (else gravity only)
     joint_position_noise: 0.0     # std of the published joint angles [rad]
     joint_velocity_noise: 0.0     # std of the published joint velocities [rad/s]

@@ -88,7 +88,7 @@ class FTSensor:
     """
 
     def __init__(self, model, data, *, noise_std=(0.0, 0.0), bias=None,
-                 inertia_compensation=True, rng=None):
+                 inertia_compensation=True, rng=None, filter_cutoff=0.0):
         self.model, self.data = model, data
         self.tool_id = model.body('tool').id
         self.site_id = model.site('ft_site').id
@@ -112,6 +112,20 @@ class FTSensor:
         self.wrench_true = np.zeros(6)  # same without noise and bias
         self._force, self._tmp, self._c = np.zeros(3), np.zeros(3), np.zeros(3)
         self._ia, self._iw, self._local = np.zeros(3), np.zeros(3), np.zeros(3)
+        # The sensor's own digital low-pass (a SensONE filters internally; its cut-off is a
+        # device setting): two cascaded first-order stages at ``filter_cutoff`` [Hz]
+        # (0 = off). Besides realism it turns the 250-500 Hz make/break chatter of a rigid
+        # pen sliding on a rigid board into the contact force a real sensor would report.
+        self.filter_cutoff = float(filter_cutoff)
+        dt = float(model.opt.timestep)
+        self._alpha = (dt / (dt + 1.0 / (2.0 * np.pi * self.filter_cutoff))
+                       if self.filter_cutoff > 0.0 else 1.0)
+        self._lp1, self._lp2 = np.zeros(6), np.zeros(6)
+        self._lp_primed = False
+
+    def reset_filter(self):
+        """Restart the low-pass from the next reading (after a sim reset)."""
+        self._lp_primed = False
 
     def read(self):
         """Update and return :attr:`wrench` (6,) [N, Nm]: tool on environment, TCP, base axes.
@@ -157,7 +171,17 @@ class FTSensor:
             w[3:] -= i_alpha
             w[3:] -= c
         out = self.wrench
-        out[:] = w
+        if self._alpha < 1.0:
+            lp1, lp2 = self._lp1, self._lp2
+            if not self._lp_primed:
+                lp1[:] = w
+                lp2[:] = w
+                self._lp_primed = True
+            lp1 += self._alpha * (w - lp1)
+            lp2 += self._alpha * (lp1 - lp2)
+            out[:] = lp2
+        else:
+            out[:] = w
         out += self.bias
         sf, st = self.noise_std
         if sf > 0.0 or st > 0.0:

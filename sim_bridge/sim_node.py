@@ -94,6 +94,8 @@ PARAMS = {
     'ft_noise_torque': ParamSpec('F/T torque noise std [Nm]', 0.0, 1.0),
     'ft_bias': ParamSpec('F/T bias, 6 values [N, Nm]', kind='double_array'),
     'ft_inertia_compensation': ParamSpec('remove the tool inertial wrench (else gravity only)'),
+    'ft_filter_cutoff': ParamSpec("F/T sensor's internal low-pass, 2 x first order [Hz]; 0 = off",
+                                  0.0, 1000.0),
     'joint_position_noise': ParamSpec('published joint angle noise std [rad]', 0.0, 0.1),
     'joint_velocity_noise': ParamSpec('published joint velocity noise std [rad/s]', 0.0, 1.0),
     'seed': ParamSpec('noise seed [-]', 0, 2 ** 31 - 1),
@@ -155,7 +157,8 @@ class SimNode(Node):
             damping_scale=p['joint_damping_scale'], friction_scale=p['joint_friction_scale'],
             ft_noise=(p['ft_noise_force'], p['ft_noise_torque']),
             ft_bias=_vector(p['ft_bias'], 6, 'ft_bias'),
-            ft_inertia_compensation=p['ft_inertia_compensation'], seed=p['seed'],
+            ft_inertia_compensation=p['ft_inertia_compensation'],
+            ft_filter_cutoff=p['ft_filter_cutoff'], seed=p['seed'],
             hold_stiffness=_vector(p['hold_stiffness'], 7, 'hold_stiffness'),
             hold_damping=_vector(p['hold_damping'], 7, 'hold_damping'))
         self.sim.set_teach_mode(p['teach_mode'])

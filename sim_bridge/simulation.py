@@ -52,7 +52,8 @@ class Simulation:
 
     def __init__(self, scene='empty', tool=None, *, q0=None, timestep=0.001,
                  damping_scale=1.0, friction_scale=1.0, ft_noise=(0.0, 0.0), ft_bias=None,
-                 ft_inertia_compensation=True, seed=0, hold_stiffness=HOLD_STIFFNESS,
+                 ft_inertia_compensation=True, ft_filter_cutoff=0.0, seed=0,
+                 hold_stiffness=HOLD_STIFFNESS,
                  hold_damping=HOLD_DAMPING, model=None):
         self.scene = scene
         self.tool = scenes.scene_tool(scene) if tool is None else tool
@@ -69,7 +70,8 @@ class Simulation:
             raise RuntimeError('expected the 7 arm joints to be the only DoF, in order')
         self.rng = np.random.default_rng(seed)
         self.sensor = FTSensor(m, self.data, noise_std=ft_noise, bias=ft_bias,
-                               inertia_compensation=ft_inertia_compensation, rng=self.rng)
+                               inertia_compensation=ft_inertia_compensation, rng=self.rng,
+                               filter_cutoff=ft_filter_cutoff)
         self.hand_body_id = m.body('panda_link7').id
         # Gravity compensation acts on the robot, sensor and tool (their weights are
         # "configured" in the arm), not on anything else (a test weight, say).
@@ -143,6 +145,7 @@ class Simulation:
             self.q_hold[:] = q
         self._set_gravcomp(self.teach_mode or self.holding)
         mujoco.mj_forward(self.model, d)
+        self.sensor.reset_filter()
         self.sensor.read()
 
     def set_teach_mode(self, on):

@@ -293,3 +293,29 @@ def test_contact_wrench_formula_static_cases():
     tau_p2 = tau_p - np.cross(tcp - site, f_env)
     w = contact_wrench_at_tcp(f_p2, tau_p2, site, com, tcp, mass, np.array([0, 0, G]))
     assert np.allclose(w, [5.0, 0, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_sensor_low_pass_smooths_sliding_chatter_and_keeps_static_gain():
+    """The sensor's internal low-pass (ft_filter_cutoff): unit static gain, and the
+    make/break chatter of the rigid pen dragged along the rigid board is filtered to the
+    mean contact force, as a real (filtering) F/T sensor reports it."""
+    readings = {}
+    for cutoff in (0.0, 60.0):
+        sim = Simulation('whiteboard', ft_filter_cutoff=cutoff)
+        rm = RobotModel('pen')
+        settle_push(sim, rm, np.array([8.0, 0.0, 0.0]), steps=800)
+        fx = []
+        for _ in range(600):
+            rm.update(sim.q, sim.dq)
+            v = rm.jacobian @ sim.dq
+            force = np.r_[8.0, 200.0 * (0.05 - v[1]), -40.0 * v[2], -0.5 * v[3:]]
+            sim.step(rm.nonlinear + rm.jacobian.T @ force)
+            fx.append(sim.wrench[0])
+        readings[cutoff] = np.array(fx[200:])
+    raw, filt = readings[0.0], readings[60.0]
+    # same mean contact force (static gain 1)
+    assert np.mean(filt) == pytest.approx(np.mean(raw), rel=0.05)
+    # the raw reading chatters (measured std 4.0 N, 14 % zero samples); filtered: 0.4 N
+    assert np.std(raw) > 1.0
+    assert np.std(filt) < 0.25 * np.std(raw)
+    assert np.min(filt) > 0.5 * np.mean(filt)
