@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# The main job, from nothing: installs lfd_ros into ./.venv, learns the bundled example
-# watering demonstrations, rolls the model out to a new goal (+0.15 m in z, -pi/16 about y,
-# the thesis' generalisation test) and writes results/example/{model,rollout.csv,rollout.png}.
+# The main job, from nothing: installs lfd_ros into ./.venv and runs the thesis' evaluation
+# in simulation over ROS 2 (lfd-experiment all): the scripted teacher demonstrates each task
+# 5 times in lfd_sim, lfd_recorder writes the bags, lfd_learner learns, lfd_playback and
+# lfd_controller reproduce; results/<task>/{report.md, metrics.json, *.png} are written.
+#   bash scripts/quickstart.sh                 # all tasks (~15 min on 2 cores)
+#   bash scripts/quickstart.sh watering        # one task; any lfd-experiment arguments
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -10,17 +13,5 @@ PY=${PYTHON:-python3}
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 python -m pip install -q -e .
-OUT=${OUT:-results/example}
-mkdir -p "$OUT"
-lfd-learn lfd_ros/data/example_demos/watering -o "$OUT/watering.model"
-GOAL=$(python - "$OUT/watering.model" <<'PY'
-import sys, numpy as np
-from lfd_ros.model import LfDModel
-from lfd_ros import quaternion as Q
-m = LfDModel.load(sys.argv[1])
-g = m.dmp.goal_position_ + [0.0, 0.0, 0.15]
-q = Q.multiply(Q.quat_from_rotvec([0.0, -np.pi / 16, 0.0]), m.dmp.goal_quaternion_)
-print(','.join(f'{v:.9f}' for v in [*g, *Q.xyzw_from_wxyz(q)]))
-PY
-)
-lfd-rollout "$OUT/watering.model" -o "$OUT/rollout.csv" --goal "$GOAL" --plot "$OUT/rollout.png"
+if [ $# -eq 0 ]; then set -- all; fi
+exec lfd-experiment "$@" --out "${OUT:-results}"
