@@ -4,12 +4,7 @@
 # the thesis' generalisation test) and writes results/example/{model,rollout.csv,rollout.png}.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PYTHON:-python3}
-[ -x .venv/bin/python ] || "$PY" -m venv .venv
-# shellcheck disable=SC1091
-. .venv/bin/activate
-python -m pip install -q --upgrade pip
-python -m pip install -q -e .
+. scripts/venv.sh
 OUT=${OUT:-results/example}
 mkdir -p "$OUT"
 lfd-learn lfd_ros/data/example_demos/watering -o "$OUT/watering.model"

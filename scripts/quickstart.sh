@@ -7,11 +7,6 @@
 #   bash scripts/quickstart.sh watering        # one task; any lfd-experiment arguments
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PYTHON:-python3}
-[ -x .venv/bin/python ] || "$PY" -m venv .venv
-# shellcheck disable=SC1091
-. .venv/bin/activate
-python -m pip install -q --upgrade pip
-python -m pip install -q -e .
+. scripts/venv.sh
 if [ $# -eq 0 ]; then set -- all; fi
 exec lfd-experiment "$@" --out "${OUT:-results}"

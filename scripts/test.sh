@@ -5,11 +5,6 @@
 #   bash scripts/test.sh -k dmp     # pytest arguments pass through
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PYTHON:-python3}
-[ -x .venv/bin/python ] || "$PY" -m venv .venv
-# shellcheck disable=SC1091
-. .venv/bin/activate
-python -m pip install -q --upgrade pip
-python -m pip install -q -e '.[test]'
+LFD_EXTRAS="[test]" . scripts/venv.sh
 if [ -f scripts/ci_system_deps.sh ]; then bash scripts/ci_system_deps.sh || echo "optional system deps not installed (rendering tests will skip)"; fi
 exec python -m pytest -q -p no:cacheprovider "$@"
