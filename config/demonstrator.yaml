@@ -66,7 +66,7 @@ demonstrator:
       touch_force: 1.0        # force while touching before/after drawing [N]
       lift: 0.03              # pen distance from the board between demonstrations [m]
       approach: 1.2           # move onto the board [s]
-      settle: 0.6             # still on the board before recording [s]
+      settle: 1.0             # on the board before recording (contact settles) [s]
       ramp: 0.5               # press force ramps inside the recording [s]
       lead: 0.2               # [s]
       pause_min: 0.3          # one pause per demonstration, at a corner [s]

@@ -503,7 +503,7 @@ class DrawingTask:
     touch_force: float = 1.0
     lift: float = 0.03
     approach: float = 1.2
-    settle: float = 0.6
+    settle: float = 1.0
     ramp: float = 0.5
     lead: float = 0.2
     pause_min: float = 0.3

@@ -33,14 +33,15 @@ the loop's controller: a re-published state (the sim's watchdog, same stamp) is 
 answered twice. The callback is lean (preallocated message, scalar math); the session
 runs in its own thread and never blocks the callback. With ``pause_during_calls`` the
 callback withholds the answer to the state at which a service call is due until the call
-returned, so in lockstep a recording starts and stops at a deterministic simulated time
-(the whole session is then deterministic for a seed); with a realtime sim set it false.
+returned, so in lockstep a recording starts and stops at a deterministic simulated time;
+the simulated motion of a session is then bitwise reproducible for a seed (checked on
+the raw poses of two runs). A recorder starved of CPU may still drop a few best-effort
+messages (its log counts the gaps). With a realtime sim set pause_during_calls false.
 
-Known simulation artefact: MuJoCo's soft contact model lets a *sliding* frictional
-contact bounce (the normal force alternates between ~0 and ~2x its mean every few ms; a
-generic sphere on a plane does it too). The hand presses with the demanded force on
-average (it feels a low-passed force), but single F/T samples of the drawing task
-chatter; compare forces as averages over a few tens of ms.
+MuJoCo's contact lets a *sliding* frictional contact make and break every few ms (the
+normal force alternates between ~0 and ~2x its mean; a sphere on a plane does it too);
+lfd_sim's F/T sensor low-pass (like the real sensor's) smooths that, and the hand, which
+presses with the demanded force on average, integrates a low-passed felt force.
 """
 import json
 import math
@@ -487,7 +488,7 @@ class Demonstrator(Node):
                 pass
         thread = threading.Thread(target=spin, name='demonstrator' + suffix, daemon=True)
         thread.start()
-        self._helpers.append((node, executor))
+        self._helpers.append((node, executor, thread))
         return node
 
     def _on_run(self, request, response):
@@ -508,8 +509,9 @@ class Demonstrator(Node):
 
     def destroy_node(self):
         self._stop.set()
-        for node, executor in self._helpers:
+        for node, executor, thread in self._helpers:
             executor.shutdown(timeout_sec=1.0)
+            thread.join(timeout=1.0)
             node.destroy_node()
         rclpy.try_shutdown(context=self._helper_context)
         return super().destroy_node()
@@ -518,20 +520,24 @@ class Demonstrator(Node):
 def main(args=None):
     from rclpy.experimental import EventsExecutor
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     try:
         node = create_node_or_exit(Demonstrator, NODE)
         if node.p['auto_start']:
             node.start_session_thread()
         executor = EventsExecutor()
         executor.add_node(node)
-        # spin_once in a loop: EventsExecutor.spin() of this rclpy delivered no best-effort
-        # messages from another process in our tests
+        # spin_once in a loop: EventsExecutor.spin() of this rclpy did not deliver the
+        # simulation's messages to this node in our tests
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if node is not None:
+            node.shutdown()
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -28,8 +28,8 @@ axis is then the contact surface). The integral runs while the pen is felt on th
 overcomes the joints' stiction) -- not during the approach, where it would wind up and
 slam the pen onto the board. :math:`\\bar f` is the measured contact force through a
 first-order low-pass of time constant ``force_filter_time`` (what a person feels is an
-average; MuJoCo's sliding contact chatters at a few hundred Hz, see the demonstrator
-docs). Force and torque are clipped to what a hand can do.
+average; MuJoCo's sliding contact makes and breaks at a few hundred Hz, see the
+demonstrator docs). Force and torque are clipped to what a hand can do.
 
 Velocities come from the published pose by backward differences in simulated time
 (:class:`PoseDifferentiator`); there is no pose noise in the simulation, and a 1 ms

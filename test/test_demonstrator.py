@@ -402,12 +402,19 @@ def test_two_drawing_demonstrations_over_topics(tmp_path):
         fx = d.wrench[:, 0]
         # physically pressing: the pen on the board, pushing (F_x > 0), never pulling
         assert np.abs(d.position[:, 0] - scenes.BOARD_X).max() < 1e-3
-        assert fx.min() > -0.5
-        assert np.mean(fx > 0.5) > 0.6      # MuJoCo's sliding contact chatters (see node doc)
-        assert np.mean(fx) == pytest.approx(np.mean(demanded), abs=0.8)
+        assert fx.min() > 0.0
+        assert np.mean(fx > 0.5) > 0.95
+        assert np.mean(fx) == pytest.approx(np.mean(demanded), abs=0.5)
+        # ... following the demanded profile (100 ms means: the sliding contact's
+        # make/break ripple, low-passed by the sensor, is averaged out)
+        f100 = np.convolve(fx, np.ones(10) / 10, 'valid')
+        d100 = np.convolve(demanded[::10][:len(fx)], np.ones(10) / 10, 'valid')
+        rms = float(np.sqrt(np.mean((f100[:len(d100)] - d100[:len(f100)]) ** 2)))
+        assert rms < 1.0
         print(f'demo {k}: F_x mean {fx.mean():.2f} N (demanded {demanded.mean():.2f} N), '
               f'median {np.median(fx):.2f}, std {fx.std():.2f}, '
-              f'fraction > 0.5 N {np.mean(fx > 0.5):.2f}; {len(d.t)} samples')
+              f'fraction > 0.5 N {np.mean(fx > 0.5):.2f}, 100 ms RMS error {rms:.2f} N; '
+              f'{len(d.t)} samples')
         # the drawn line stays in the maze (ends extended by 1 cm: the pen sits at the
         # start/end of the corridor; 2 mm lateral tolerance)
         assert corridor.contains_points(d.position[:, 1:]).all()
