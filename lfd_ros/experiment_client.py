@@ -143,6 +143,11 @@ class ExperimentClient:
         return self.wait_for(lambda: self.states.get(key) in values and self.states[key],
                              timeout, f'{key} in {values} (last: {self.states.get(key)!r})')
 
+    def reset_sim_time(self):
+        """Forget the last pose (a new simulation starts its time from 0)."""
+        self._sim_time = None
+        self._latest_pose = None
+
     def wait_for_sim(self, timeout):
         """Wait for the first /franka/ee_pose (its stamp may be 0 in lockstep)."""
         self.wait_for(lambda: self._sim_time is not None, timeout,

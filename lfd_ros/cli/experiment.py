@@ -180,6 +180,7 @@ class RobotExperiment:
         return metrics
 
     def _protocol(self, g, client):
+        from lfd_ros.experiment_client import OrchestrationError
         p = self.progress
         sim_params = {'scene': self.scene, 'mode': 'lockstep', 'teach_mode': True,
                       'publish_clock': True, 'seed': self.args.seed}
@@ -214,9 +215,9 @@ class RobotExperiment:
         from lfd_ros.model import LfDModel
         self.model = LfDModel.load(self.model_path)
         client.set_params('lfd_sim', {'teach_mode': False})
-        g.start('lfd_playback', params={'model_path': self.model_path, 'use_sim_time': True,
-                                        'hold_after': self.hold_after,
-                                        'start_from_current': True})
+        playback_params = {'model_path': self.model_path, 'use_sim_time': True,
+                           'hold_after': self.hold_after, 'start_from_current': True}
+        playback = g.start('lfd_playback', params=playback_params)
         dmp = self.model.dmp
         for variant in self.variants():
             p.phase('reproduce', f'{variant}: reset to the learned start, play back')
@@ -235,15 +236,26 @@ class RobotExperiment:
                 hold=max(self.hold_after, 6.0 if not self.quick else 4.0))
         if not (self.quick or self.args.no_realtime):
             p.phase('realtime', 'K_var again with lfd_sim on the wall clock (1 kHz)')
-            sim.stop()
-            q0 = self._ik(dmp.start_position_, dmp.start_quaternion_)
-            sim_params.update(mode='realtime', teach_mode=False, initial_q=list(q0))
-            g.start('lfd_sim', params=sim_params, log_name='lfd_sim_realtime')
-            client.wait_for_sim(60)
-            variant = self.variants()[0]
-            self.reproductions['realtime'] = self._reproduce(
-                g, client, variant, dmp.start_position_, dmp.start_quaternion_,
-                name='realtime', reset=False)
+            try:
+                self._realtime(g, client, sim, sim_params, playback, playback_params)
+            except OrchestrationError as exc:   # the lockstep results stand without it
+                p.note(f'realtime check skipped: {exc}')
+
+    def _realtime(self, g, client, sim, sim_params, playback, playback_params):
+        """The K_var reproduction with lfd_sim on the wall clock (a fresh sim, time from 0)."""
+        dmp = self.model.dmp
+        self._stop_controller()
+        sim.stop()
+        playback.stop()          # its clock would jump back to 0 with the new sim
+        q0 = self._ik(dmp.start_position_, dmp.start_quaternion_)
+        sim_params = dict(sim_params, mode='realtime', teach_mode=False, initial_q=list(q0))
+        client.reset_sim_time()
+        g.start('lfd_sim', params=sim_params, log_name='lfd_sim_realtime')
+        client.wait_for_sim(60)
+        g.start('lfd_playback', params=playback_params, log_name='lfd_playback_realtime')
+        self.reproductions['realtime'] = self._reproduce(
+            g, client, self.variants()[0], dmp.start_position_, dmp.start_quaternion_,
+            name='realtime', reset=False)
 
     def variants(self):
         return ('K_var', 'K_min', 'K_max') if self.task == 'watering' else ('K_var_ff',
