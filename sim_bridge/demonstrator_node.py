@@ -209,10 +209,10 @@ class Demonstrator(Node):
         self.create_subscription(WrenchStamped, 'ft_sensor/wrench', self._on_wrench, qos.STATE)
         # The service clients, and demonstrator/run, live on two helper nodes, each with
         # its own SingleThreadedExecutor thread, in a context of their own: the blocking
-        # run call must not stop the 1 kHz loop, client calls must complete while it
-        # blocks, and with this rclpy a client (cross-process) gets no responses while an
-        # EventsExecutor spins a node with a subscription in the same context (nor
-        # promptly under a MultiThreadedExecutor).
+        # run call must not stop the 1 kHz loop and client calls must complete while it
+        # blocks. In our tests with this rclpy, cross-process client responses did not
+        # arrive while an EventsExecutor spun a node with a subscription in the same
+        # context, and came only seconds late under a MultiThreadedExecutor.
         from rclpy.context import Context
         self._helper_context = Context()
         rclpy.init(context=self._helper_context, domain_id=self.context.get_domain_id())
