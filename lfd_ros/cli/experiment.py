@@ -187,7 +187,9 @@ class RobotExperiment:
         p.phase('start', f'lfd_sim ({self.scene}, lockstep), lfd_recorder on ROS_DOMAIN_ID '
                          f'{g.domain_id}; logs in {g.log_dir}')
         sim = g.start('lfd_sim', params=sim_params)
-        g.start('lfd_recorder', params={'demo_dir': self.bag_root, 'task': self.task})
+        # raw 1 kHz streams off: on 2 loaded cores they cost the recorder paired samples
+        g.start('lfd_recorder', params={'demo_dir': self.bag_root, 'task': self.task,
+                                        'record_raw': False})
         client.wait_for_sim(60)
         demo_dir = os.path.join(self.bag_root, self.task)
         have = os.path.isdir(demo_dir) and any(n.startswith('demo_') for n in os.listdir(demo_dir))
