@@ -47,6 +47,8 @@ _MODULES = {
 
 
 def _ros_value(v):
+    if hasattr(v, 'item') and not isinstance(v, (list, tuple)):   # numpy scalar / 0-d array
+        v = v.item() if getattr(v, 'ndim', 0) == 0 else v.tolist()
     if isinstance(v, bool):
         return 'true' if v else 'false'
     if isinstance(v, (list, tuple)):
