@@ -317,11 +317,15 @@ def _verdicts(exp, m):
                        f'(ratio {kv / kmax:.2f}; target ≤ 1.5) and K_min {_fmt(kmin, d)} '
                        f'(K_min/K_var {kmin / kv:.1f}; target ≥ 2); K_var error '
                        f'{"below" if kv < sd.get(d, 0) else "ABOVE"} σ ({_fmt(sd.get(d), d)}).')
-        out.append('- The thesis missed θ_y (0.126 rad error vs 0.051 rad σ), which it '
-                   'attributes to an inaccurate can mass/inertia in its gravity compensation; '
-                   'here the controller\'s Pinocchio model carries the can\'s inertia exactly '
-                   '(same URDF as the simulation), which is why our θ_y error is what the '
-                   'impedance alone leaves.')
+        out.append('- The thesis missed θ_y (0.126 rad error vs 0.051 rad σ) and blamed an '
+                   'inaccurate can mass/inertia in its gravity compensation. Here (i) the '
+                   "controller's Pinocchio model carries the can exactly (the simulation's "
+                   'URDF), (ii) the damper acts on the velocity error and the reference '
+                   "acceleration is fed forward (the thesis' (24) damps the absolute velocity, "
+                   'which lags a moving reference by D v / K), and (iii) the joint friction '
+                   'is fed forward as the real arm\'s torque loop does. What remains is what '
+                   'the low rotational stiffness (3-15 Nm/rad) leaves against unmodelled '
+                   'friction and the setpoint delay.')
     if exp.task == 'drawing':
         for name, res in v.items():
             for d in ('y', 'z', 'f_x'):
