@@ -48,7 +48,8 @@ from lfd_ros.control_law import (HybridForceImpedanceLaw, QuaternionInterpolator
                                  selection_matrix, stiffness_matrix)
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
-                                     pose_from_msg, stamp_to_sec, wrench_from_msg)
+                                     pose_from_msg, spin_events, stamp_to_sec,
+                                     wrench_from_msg)
 
 __all__ = ['ControllerNode', 'TickStats', 'main', 'PARAMS', 'RUNTIME_PARAMS']
 
@@ -523,7 +524,6 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
     # Own SIGINT/SIGTERM handling: a KeyboardInterrupt raised inside the EventsExecutor's
     # C++ dispatch aborts the process (pybind11 terminate) before the final statistics
@@ -535,12 +535,7 @@ def main(args=None):
     node = None
     try:
         node = ControllerNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # EventsExecutor.spin() of the rclpy 7.1 PyPI build never dispatches (timers and
-        # subscriptions stay silent); spin_once() in a loop does, with no measurable cost.
-        while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.1)
+        spin_events(node, should_stop=lambda: bool(stop))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

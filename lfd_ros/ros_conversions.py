@@ -242,3 +242,21 @@ def create_node_or_exit(factory, name):
         from rclpy.logging import get_logger
         get_logger(name).fatal(f'cannot start: {exc}')
         raise SystemExit(2) from None
+
+
+def spin_events(node, should_stop=None, period=0.1):
+    """Spin ``node`` on an ``EventsExecutor`` until rclpy shuts down or ``should_stop()``.
+
+    ``EventsExecutor.spin()`` of the PyPI rclpy 7.1 build dispatches nothing here and
+    ignores SIGINT; a ``spin_once(period)`` loop does both, at the same round-trip
+    throughput (measured). The executor is shut down on the way out.
+    """
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not (should_stop is not None and should_stop()):
+            executor.spin_once(timeout_sec=period)
+    finally:
+        executor.shutdown()

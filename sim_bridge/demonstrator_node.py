@@ -58,7 +58,8 @@ from std_srvs.srv import Trigger
 
 from lfd_ros import qos
 from lfd_ros.params import default_params
-from lfd_ros.ros_conversions import ParamSpec, create_node_or_exit, declare_parameters
+from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+                                     spin_events)
 from sim_bridge import demo_tasks
 from sim_bridge.hand import HandGains, PoseDifferentiator, TeacherHand
 
@@ -518,27 +519,18 @@ class Demonstrator(Node):
 
 
 def main(args=None):
-    from rclpy.experimental import EventsExecutor
     rclpy.init(args=args)
-    node = executor = None
+    node = None
     try:
         node = create_node_or_exit(Demonstrator, NODE)
         if node.p['auto_start']:
             node.start_session_thread()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # spin_once in a loop: EventsExecutor.spin() of this rclpy did not deliver the
-        # simulation's messages to this node in our tests
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        spin_events(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.shutdown()
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
 

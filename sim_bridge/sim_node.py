@@ -70,7 +70,8 @@ from lfd_ros import qos
 from lfd_ros.params import default_params
 from lfd_ros.robot_model import JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS
 from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
-                                     fill_wrench_msg, float_array_from_msg, wrench_from_msg)
+                                     fill_wrench_msg, float_array_from_msg, spin_events,
+                                     wrench_from_msg)
 from sim_bridge import scenes
 from sim_bridge.simulation import Simulation
 
@@ -468,14 +469,8 @@ def main(args=None):
     rclpy.init(args=args)
     node = None
     try:
-        from rclpy.experimental import EventsExecutor
         node = create_node_or_exit(SimNode, 'lfd_sim')
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # EventsExecutor.spin() (Jazzy) ignores SIGINT and busy-waits here; a spin_once
-        # loop handles both (measured: same round-trip throughput).
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        spin_events(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
