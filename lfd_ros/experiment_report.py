@@ -190,7 +190,32 @@ def _robot_figures(exp, curves):
         figs['yz'] = _yz_figure(out, model, aligned)
     if 'generalised' in exp.reproductions:
         figs['generalisation'] = _generalisation_figure(exp)
+    timelapse = _timelapse_figure(out)
+    if timelapse:
+        figs['timelapse'] = timelapse
     return figs
+
+
+def _timelapse_figure(out):
+    """Fig. 4: rows of sim frames (reproduction, generalisation), if they were rendered."""
+    import glob
+    rows = [(name, sorted(glob.glob(os.path.join(out, 'frames', f'{name}_*.png'))))
+            for name in ('K_var', 'generalised')]
+    rows = [(n, f) for n, f in rows if f]
+    if not rows:
+        return None
+    import matplotlib.image as mpimg
+    ncol = max(len(f) for _, f in rows)
+    plt, fig, axes = _figure(len(rows), ncol, (3.2 * ncol, 2.6 * len(rows)))
+    for r, (name, files) in enumerate(rows):
+        for c in range(ncol):
+            ax = axes[r][c]
+            ax.axis('off')
+            if c < len(files):
+                ax.imshow(mpimg.imread(files[c]))
+                ax.set_title(f'{name}: frame {c + 1}/{len(files)}', fontsize=8)
+    fig.tight_layout()
+    return _save(plt, fig, out, 'fig4_timelapse.png')
 
 
 def _save(plt, fig, out, name):

@@ -259,6 +259,26 @@ class RobotExperiment:
             g, client, self.variants()[0], dmp.start_position_, dmp.start_quaternion_,
             name='realtime', reset=False)
 
+    def _timelapse(self, client, name, tau, n_frames=4):
+        """Render ``n_frames`` PNGs over [0, tau] of a running playback (sim/render).
+
+        Rendering is optional (it needs an offscreen OpenGL, see scripts/ci_system_deps.sh):
+        the first failure is noted and the frames are skipped.
+        """
+        import shutil
+        frames_dir = os.path.join(self.out, 'frames')
+        os.makedirs(frames_dir, exist_ok=True)
+        t0 = client.sim_time()
+        for k in range(n_frames):
+            t_k = t0 + k * tau / (n_frames - 1)
+            client.wait_for(lambda: client.sim_time() >= t_k, 60 + 20 * tau,
+                            f'simulated time {t_k:.2f} s for frame {k}')
+            ok, msg = client.call('/sim/render', timeout=30, check=False)
+            if not ok or not os.path.isfile(msg):
+                self.progress.note(f'timelapse skipped: {msg}')
+                return
+            shutil.copy(msg, os.path.join(frames_dir, f'{name}_{k}.png'))
+
     def variants(self):
         return ('K_var', 'K_min', 'K_max') if self.task == 'watering' else ('K_var_ff',
                                                                             'K_var_fb')
@@ -292,6 +312,8 @@ class RobotExperiment:
         if not ok:
             raise OrchestrationError(f'/playback/start failed: {msg}')
         tau = float(self.model.dmp.tau_)
+        if name in ('K_var', 'generalised') and not self.quick:
+            self._timelapse(client, name, tau)      # Fig. 4: frames while it runs
         client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold))
         msg = client.call('/recorder/stop', timeout=60)
         bag_dir = os.path.join(self.out, 'bags', f'repro_{name}')
