@@ -24,7 +24,8 @@ from lfd_ros import quaternion as Q
 from lfd_ros.demonstration import Demonstration
 
 __all__ = ['DemoBagError', 'find_bags', 'read_demonstration', 'read_demonstrations',
-           'DemoBagWriter', 'write_demonstration', 'POSE_TYPE', 'WRENCH_TYPE']
+           'DemoBagWriter', 'write_demonstration', 'interp_quaternions', 'POSE_TYPE',
+           'WRENCH_TYPE']
 
 POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
@@ -124,7 +125,7 @@ def _uniform_grid(t0, t1, rate):
     return t0 + np.arange(n) / rate
 
 
-def _interp_quaternions(t_src, q_src, t_new):
+def interp_quaternions(t_src, q_src, t_new):
     """Slerp (via scipy, order x,y,z,w at the boundary) of a sign-continuous sequence."""
     from scipy.spatial.transform import Rotation, Slerp
     q_src = Q.make_continuous(q_src)
@@ -231,7 +232,7 @@ def read_demonstration(path, pose_topic='/franka/ee_pose', wrench_topic='/ft_sen
         warn(f'{path}: {int(gaps.sum())} gap(s) in {pose_topic} longer than '
              f'{5.0 / sample_rate:.3f} s (longest {np.max(np.diff(t_p)):.3f} s), interpolated')
     pos_g = np.column_stack([np.interp(t_grid, t_p, pos[:, i]) for i in range(3)])
-    quat_g = _interp_quaternions(t_p, quat, t_grid)
+    quat_g = interp_quaternions(t_p, quat, t_grid)
     if has_wrench:
         wr_g = np.column_stack([np.interp(t_grid, t_w, wr[:, i]) for i in range(6)])
     else:

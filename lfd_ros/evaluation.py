@@ -10,13 +10,15 @@ import numpy as np
 
 from lfd_ros import quaternion as Q
 
-__all__ = ['DIMENSION_INDEX', 'resample', 'tracking_errors', 'rms', 'rms_table']
+__all__ = ['DIMENSION_INDEX', 'SIGMA_COLUMN', 'resample', 'tracking_errors', 'rms',
+           'rms_sigma']
 
 #: Metric dimension name -> (kind, column): kind 'p' position, 'r' rotation, 'f' wrench.
 DIMENSION_INDEX = {'x': ('p', 0), 'y': ('p', 1), 'z': ('p', 2),
                    'theta_x': ('r', 0), 'theta_y': ('r', 1), 'theta_z': ('r', 2),
                    'f_x': ('f', 0), 'f_y': ('f', 1), 'f_z': ('f', 2)}
-_SIGMA_COL = {'x': 0, 'y': 1, 'z': 2, 'theta_x': 3, 'theta_y': 4, 'theta_z': 5,
+#: Metric dimension name -> column of sigma (n, 12) in SIGMA_DIMS order.
+SIGMA_COLUMN = {'x': 0, 'y': 1, 'z': 2, 'theta_x': 3, 'theta_y': 4, 'theta_z': 5,
               'f_x': 6, 'f_y': 7, 'f_z': 8}
 
 
@@ -50,11 +52,7 @@ def rms(x):
     return float(np.sqrt(np.mean(x * x))) if x.size else float('nan')
 
 
-def rms_table(errors, sigma, dims):
-    """({dim: RMS error}, {dim: RMS sigma}) for the named dimensions.
-
-    ``sigma`` is (n, 12) in SIGMA_DIMS order (or None for a single demonstration).
-    """
-    err = {d: rms(errors[d]) for d in dims if d in errors}
-    sd = {} if sigma is None else {d: rms(sigma[:, _SIGMA_COL[d]]) for d in dims}
-    return err, sd
+def rms_sigma(sigma, dims):
+    """{dim: RMS of sigma} for the named dimensions; sigma is (n, 12) in SIGMA_DIMS order
+    (or None for a single demonstration, which gives {})."""
+    return {} if sigma is None else {d: rms(sigma[:, SIGMA_COLUMN[d]]) for d in dims}

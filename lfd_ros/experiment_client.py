@@ -18,6 +18,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from lfd_ros import qos
+from lfd_ros.evaluation import resample
 from lfd_ros.ros_conversions import pose_from_msg, stamp_to_sec, wrench_from_msg
 
 __all__ = ['ExperimentClient', 'OrchestrationError', 'SetpointLog']
@@ -35,7 +36,7 @@ class SetpointLog:
         self.clear()
 
     def clear(self):
-        with getattr(self, 'lock', threading.Lock()):
+        with self.lock:
             self.pose_t, self.pos, self.quat = [], [], []
             self.wrench_t, self.wrench = [], []
 
@@ -69,7 +70,7 @@ class SetpointLog:
         if len(wt):
             o = np.argsort(wt, kind='stable')
             wt, w = wt[o], w[o]
-            wr = np.column_stack([np.interp(t, wt, w[:, i]) for i in range(6)])
+            wr = resample(wt, w, t)
         else:
             wr = np.zeros((len(t), 6))
         return t, pos, quat, wr

@@ -14,7 +14,9 @@ import os
 import numpy as np
 
 from lfd_ros import quaternion as Q
-from lfd_ros.evaluation import rms, rms_table, tracking_errors
+from lfd_ros.bag_io import interp_quaternions
+from lfd_ros.demonstration import Demonstration
+from lfd_ros.evaluation import SIGMA_COLUMN, resample, rms, rms_sigma, tracking_errors
 from lfd_ros.plotting import _figure, euler_xyz
 
 __all__ = ['THESIS', 'reproduction_errors', 'write_robot_report', 'run_orientation']
@@ -30,14 +32,6 @@ THESIS = {
 }
 DIMS = {'watering': ('x', 'z', 'theta_y'), 'drawing': ('y', 'z', 'f_x')}
 UNITS = {'x': 'm', 'y': 'm', 'z': 'm', 'theta_y': 'rad', 'f_x': 'N'}
-_SIGMA_COL = {'x': 0, 'y': 1, 'z': 2, 'theta_y': 4, 'f_x': 6}
-
-
-def _interp_quat(t_src, q_src, t_new):
-    from scipy.spatial.transform import Rotation, Slerp
-    q_src = Q.make_continuous(q_src)
-    s = Slerp(t_src, Rotation.from_quat(Q.xyzw_from_wxyz(q_src)))
-    return Q.wxyz_from_xyzw(s(np.clip(t_new, t_src[0], t_src[-1])).as_quat())
 
 
 def reproduction_errors(rep, t_max=None):
@@ -54,9 +48,9 @@ def reproduction_errors(rep, t_max=None):
     t_max = rep['tau'] if t_max is None else t_max
     keep = (t >= t_act[0]) & (t <= t_act[-1]) & (t - t[0] <= t_max + 1e-9)
     t, pos, quat, wrench = t[keep], pos[keep], quat[keep], wrench[keep]
-    a_pos = np.column_stack([np.interp(t, t_act, act.position[:, i]) for i in range(3)])
-    a_quat = _interp_quat(t_act, act.quaternion, t)
-    a_wr = np.column_stack([np.interp(t, t_act, act.wrench[:, i]) for i in range(6)])
+    a_pos = resample(t_act, act.position, t)
+    a_quat = interp_quaternions(t_act, act.quaternion, t)
+    a_wr = resample(t_act, act.wrench, t)
     err = tracking_errors(pos, quat, wrench, a_pos, a_quat, a_wr)
     return t - rep['setpoint_t'][0], err, a_wr
 
@@ -82,7 +76,7 @@ def write_robot_report(exp):
     task, model, out = exp.task, exp.model, exp.out
     dims = DIMS[task]
     sigma = model.sigma
-    _, rms_sd = rms_table({}, sigma, dims)
+    rms_sd = rms_sigma(sigma, dims)
     metrics = {'task': task, 'rms_sd': rms_sd, 'variants': {}, 'generalisation': {},
                'timings_s': dict(exp.progress.timings), 'controller': _controller_block(exp),
                'n_demos': model.meta.get('n_demos'), 'duration_s': model.meta.get('duration_s'),
@@ -142,7 +136,7 @@ def _robot_figures(exp, curves):
             axes[r][1].plot(d.t, _component(d, dim), lw=1)
         mu = _component(model.mean, dim)
         if model.sigma is not None:
-            s = model.sigma[:, _SIGMA_COL[dim]]
+            s = model.sigma[:, SIGMA_COLUMN[dim]]
             axes[r][2].fill_between(model.mean.t, mu - 1.96 * s, mu + 1.96 * s, alpha=0.3,
                                     label='95 % CI')
         axes[r][2].plot(model.mean.t, mu, color='k', lw=1.2, label='mean')
@@ -174,7 +168,7 @@ def _robot_figures(exp, curves):
     for c, dim in enumerate(dims):
         ax = axes[0][c]
         if model.sigma is not None:
-            ax.plot(model.mean.t, model.sigma[:, _SIGMA_COL[dim]], color='C0', lw=1.5,
+            ax.plot(model.mean.t, model.sigma[:, SIGMA_COLUMN[dim]], color='C0', lw=1.5,
                     label='σ')
         for k, (name, (t, err)) in enumerate(curves.items()):
             if dim in err:
@@ -265,12 +259,9 @@ def _generalisation_figure(exp):
     gen_t = rep['setpoint_t'] - rep['setpoint_t'][0]
     act = rep['actual']
     act_t = act.t + act.meta['t0_stamp'] - rep['setpoint_t'][0]
+    g = Demonstration(t=gen_t, position=rep['setpoint_position'],
+                      quaternion=rep['setpoint_quaternion'], wrench=rep['setpoint_wrench'])
     for ax, dim in zip(axes[0], ('x', 'z', 'theta_y')):
-        class _D:  # a tiny adaptor so _component works on raw arrays
-            pass
-        g = _D()
-        g.position, g.quaternion = rep['setpoint_position'], rep['setpoint_quaternion']
-        g.wrench = rep['setpoint_wrench']
         ax.plot(ref.t, _component(ref, dim), '--', label='original reference')
         ax.plot(gen_t, _component(g, dim), label='generalised reference')
         ax.plot(act_t, _component(act, dim), lw=0.8, label='arm (generalised)')
