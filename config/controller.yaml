@@ -68,12 +68,12 @@ controller:
     feedforward_filter_cutoff: 10.0  # [Hz] low-pass of the A_d estimate (0 = none)
     # pose setpoints older than this -> hold the measured pose, zero desired wrench [s]
     watchdog_timeout: 0.1
-    # setpoint rendering: ramp from the current reference to each new setpoint over one
-    # measured setpoint period, clipped to [min_period, max_period] [s]
+    # setpoint rendering by header stamp (lfd_ros/setpoints.py): linear / slerp between the
+    # stamped setpoints around now; lfd_playback stamps them `lookahead` s ahead
     interpolation:
-      min_period: 0.001
-      max_period: 0.05
-      initial_period: 0.01
+      max_extrapolation: 0.02   # past the newest stamp, extrapolate at most this long [s]
+      max_gap: 0.1              # setpoints further apart are a step, not a ramp [s]
+      stamp_tolerance: 1.0      # stamps this far off the clock -> arrival time [s]
     # statistics: logged and published on /lfd/controller/stats every stats_period [s]
     stats_period: 5.0
     stats_capacity: 600000

@@ -23,3 +23,6 @@ playback:
     max_substep: 0.0
     # frame of the setpoints and of accepted goals
     frame_id: base
+    # setpoints are stamped this far ahead of their publication [s]: lfd_controller renders
+    # them at their stamps, so this covers the transport delay (goal changes act this later)
+    lookahead: 0.05

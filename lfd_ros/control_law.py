@@ -37,7 +37,8 @@ Tracking a moving reference (Ott's Cartesian impedance tracking)
     and with ``acceleration_feedforward`` ``Lambda(q) A_d`` is added (the Coriolis part of
     the task-space feed-forward is ignored), both on the impedance axes (I - S) only. V_d,
     A_d (twist and its derivative of the rendered reference, base axes: linear velocity
-    [m/s], angular velocity [rad/s]) come from :class:`ReferenceTwistEstimator`. With the
+    [m/s], angular velocity [rad/s]) come from :class:`lfd_ros.setpoints.SetpointTrack`.
+    With the
     reference at rest (V_d = A_d = 0) the law is exactly (24). Passivity: the tracking
     terms ``D V_d + Lambda A_d`` are an external input, so with a *moving* reference the
     loop is not passive with respect to the reference (the standard situation of tracking
@@ -94,8 +95,7 @@ __all__ = [
     'TORQUE_LIMITS_PANDA', 'TORQUE_RATE_LIMIT_PANDA',
     'orientation_error', 'task_space_inertia', 'critical_damping', 'nullspace_torque',
     'limit_torque', 'stiffness_matrix', 'selection_matrix',
-    'LowPassFilter', 'ForcePI', 'EnergyTank', 'VectorInterpolator',
-    'QuaternionInterpolator', 'ReferenceTwistEstimator', 'ControlOutput', 'HybridForceImpedanceLaw',
+    'LowPassFilter', 'ForcePI', 'EnergyTank', 'ControlOutput', 'HybridForceImpedanceLaw',
 ]
 
 #: Franka Panda joint torque limits [Nm] (used when the caller gives none).
@@ -463,196 +463,6 @@ class EnergyTank:
         self.energy -= frac * cost
         self.n_scaled += 1
         return frac
-
-
-class VectorInterpolator:
-    """Renders a smooth reference from setpoints that arrive at >= 100 Hz.
-
-    Each new setpoint starts a linear ramp *from the currently rendered value* to the
-    new setpoint, over one estimated setpoint period (an exponential average of the
-    arrival intervals, clipped to ``[min_period, max_period]``). The reference is thus
-    continuous, reaches each setpoint one period after it arrived (one period of
-    delay, no extrapolation overshoot), and tolerates arrival jitter.
-
-    Parameters
-    ----------
-    shape : tuple
-        Shape of one value.
-    min_period, max_period : float
-        Bounds of the ramp duration [s].
-    """
-
-    def __init__(self, shape, min_period=0.001, max_period=0.05, initial_period=0.01):
-        self.value = np.zeros(shape)      # rendered value at the last sample()
-        self.start = np.zeros(shape)
-        self.target = np.zeros(shape)
-        self.min_period, self.max_period = float(min_period), float(max_period)
-        self.period = float(initial_period)
-        self.t_start = 0.0
-        self.t_last = None                # arrival time of the latest setpoint [s]
-        self.valid = False
-
-    def reset(self, value):
-        """Jump to ``value`` and stay there (no ramp)."""
-        self.value[...] = value
-        self.start[...] = value
-        self.target[...] = value
-        self.valid = True
-
-    def push(self, t, value):
-        """A new setpoint ``value`` arrived at time ``t`` [s]."""
-        if self.t_last is not None:
-            dt = t - self.t_last
-            if dt > 0.0:
-                self.period += 0.2 * (min(max(dt, self.min_period), self.max_period)
-                                      - self.period)
-        self.t_last = t
-        if not self.valid:
-            self.reset(value)
-        else:
-            self._blend(t)
-            self.start[...] = self.value
-            self.target[...] = value
-        self.t_start = t
-
-    def _alpha(self, t):
-        return min(max((t - self.t_start) / self.period, 0.0), 1.0)
-
-    def _blend(self, t):
-        a = self._alpha(t)
-        np.subtract(self.target, self.start, out=self.value)
-        self.value *= a
-        self.value += self.start
-
-    def sample(self, t):
-        """Rendered value at time ``t`` [s] (a view of an internal buffer)."""
-        self._blend(t)
-        return self.value
-
-
-class QuaternionInterpolator(VectorInterpolator):
-    """:class:`VectorInterpolator` for unit quaternions (w, x, y, z): slerp ramps."""
-
-    def __init__(self, **kwargs):
-        super().__init__((4,), **kwargs)
-        self.value[0] = self.start[0] = self.target[0] = 1.0
-        self._omega = 0.0
-        self._sin = 0.0
-
-    def reset(self, value):
-        super().reset(value)
-        self._omega = 0.0
-        self._sin = 0.0
-
-    def push(self, t, value):
-        super().push(t, value)
-        # shortest arc from start to target; fixed for the duration of this ramp
-        if float(np.dot(self.start, self.target)) < 0.0:
-            self.target *= -1.0
-        dot = min(abs(float(np.dot(self.start, self.target))), 1.0)
-        self._omega = math.acos(dot)
-        self._sin = math.sin(self._omega)
-
-    def _blend(self, t):
-        a = self._alpha(t)
-        if self._sin < 1e-9:
-            np.subtract(self.target, self.start, out=self.value)
-            self.value *= a
-            self.value += self.start
-        else:
-            ca = math.sin((1.0 - a) * self._omega) / self._sin
-            cb = math.sin(a * self._omega) / self._sin
-            np.multiply(self.start, ca, out=self.value)
-            self.value += cb * self.target
-        self.value /= math.sqrt(float(np.dot(self.value, self.value)))
-
-
-class ReferenceTwistEstimator:
-    """Twist and acceleration of the rendered pose reference, from its setpoint stream.
-
-    The interpolators render each setpoint by a linear / slerp ramp from the previous one
-    over one estimated setpoint period ``T``; that ramp's velocity is
-    ``(p_k - p_{k-1}) / T`` and ``rotvec(q_k * conj(q_{k-1})) / T`` (base axes), which is
-    what this class returns, so V_d is consistent with the reference the law tracks. The
-    acceleration is the difference of successive velocities over ``T``, first-order
-    low-pass filtered (cut-off ``filter_cutoff`` [Hz], at the setpoint rate).
-
-    Both are zero after :meth:`reset` (start, watchdog hold), on the first setpoint after
-    it, when the arrival interval is outside ``[min_period, max_period]`` (a gap or a
-    duplicate), and once no setpoint has arrived for ``2 T`` (the ramp has ended, the
-    reference stands still). The acceleration is also zero on the first velocity after
-    any of these.
-
-    Parameters
-    ----------
-    min_period, max_period : float
-        Accepted setpoint arrival interval [s].
-    filter_cutoff : float
-        Low-pass cut-off of the acceleration [Hz] (<= 0: unfiltered).
-    """
-
-    def __init__(self, min_period=0.001, max_period=0.05, filter_cutoff=10.0):
-        self.min_period, self.max_period = float(min_period), float(max_period)
-        self.twist = np.zeros(6)        # [m/s x3, rad/s x3]
-        self.accel = np.zeros(6)        # [m/s^2 x3, rad/s^2 x3]
-        self._zero = np.zeros(6)
-        self._pos = np.zeros(3)
-        self._quat = np.zeros(4)
-        self._dv = np.zeros(6)
-        self._filter = LowPassFilter(6, filter_cutoff)
-        self.period = 0.0
-        self.t_last = None
-        self.have_prev = False          # a previous setpoint to difference against
-        self.have_twist = False         # self.twist is a valid estimate
-        self.have_accel = False
-
-    def reset(self):
-        """Forget everything: twist and acceleration zero until two fresh setpoints."""
-        self.twist[:] = 0.0
-        self.accel[:] = 0.0
-        self._filter.reset()
-        self.t_last = None
-        self.have_prev = self.have_twist = self.have_accel = False
-
-    def push(self, t, position, quaternion, period):
-        """Setpoint ``(position [m] (3,), quaternion (w,x,y,z) (4,))`` arrived at ``t`` [s].
-
-        ``period`` [s] is the ramp duration the interpolator uses for it.
-        """
-        dt_arr = None if self.t_last is None else t - self.t_last
-        ok = (self.have_prev and dt_arr is not None and period > 0.0
-              and self.min_period <= dt_arr <= self.max_period)
-        if ok:
-            inv = 1.0 / period
-            if self.have_twist:
-                self._dv[:] = self.twist        # previous velocity
-            np.subtract(position, self._pos, out=self.twist[:3])
-            orientation_error(quaternion, self._quat, out=self.twist[3:])
-            self.twist *= inv
-            if self.have_twist:
-                np.subtract(self.twist, self._dv, out=self._dv)
-                self._dv *= inv
-                self.accel[:] = self._filter.update(self._dv, period)
-                self.have_accel = True
-            else:
-                self.accel[:] = 0.0
-            self.have_twist = True
-        else:
-            self.twist[:] = 0.0
-            self.accel[:] = 0.0
-            self._filter.reset()
-            self.have_twist = self.have_accel = False
-        self._pos[:] = position
-        self._quat[:] = quaternion
-        self.have_prev = True
-        self.t_last = t
-        self.period = period
-
-    def sample(self, t):
-        """``(twist (6,), accel (6,))`` of the reference at ``t`` [s] (internal buffers)."""
-        if not self.have_twist or t - self.t_last > 2.0 * self.period:
-            return self._zero, self._zero
-        return self.twist, (self.accel if self.have_accel else self._zero)
 
 
 # ---------------------------------------------------------------------------------------

@@ -18,16 +18,25 @@ Publishes
 Time base: the stamp of the latest ``/joint_states`` (simulated time in the sim, robot
 time on a real arm); setpoint arrival times, the interpolation and the watchdog use it.
 
-Reference handling: each setpoint stream is rendered by a first-order-hold ramp from the
-current reference to the newest setpoint over one measured setpoint period (slerp for
-the orientation), see :class:`lfd_ros.control_law.VectorInterpolator`. If no pose
-setpoint arrives for ``watchdog_timeout`` s, the controller latches the *measured* pose
-at that moment and holds it with zero desired wrench (the S axes then fall back to
-impedance control) until setpoints resume. The reference twist and acceleration for the tracking form of (24)
-(``reference_velocity_damping``, ``acceleration_feedforward``) are estimated from the
-same pose setpoints by :class:`lfd_ros.control_law.ReferenceTwistEstimator` (zero while
-holding). Malformed setpoints are logged, counted and
-dropped; they never reach the law.
+Reference handling: pose and wrench setpoints are rendered *by their header stamps* on
+that time base (:class:`lfd_ros.setpoints.SetpointTrack`): linear / slerp between the two
+setpoints around the current time, the last segment extrapolated for at most
+``interpolation.max_extrapolation`` s past the newest stamp, then held. What the arm is
+asked to do is then a function of the stamps, not of the arrival times (a lockstep run is
+repeatable whatever the load); ``lfd_playback`` stamps its setpoints ``lookahead`` s
+ahead so that the setpoints around "now" have arrived. Unstamped setpoints (stamp 0) and
+stamps more than ``interpolation.stamp_tolerance`` s off the controller clock are placed
+at their arrival time (counted). ``/lfd/stiffness`` has no header: each one is placed at
+its arrival plus the current lead of the pose stream (newest pose stamp minus its
+arrival), i.e. beside the pose it was published with. The reference twist and
+acceleration of the tracking form of (24) (``reference_velocity_damping``,
+``acceleration_feedforward``) are the derivatives of the rendered pose (the
+acceleration low-pass filtered at ``feedforward_filter_cutoff``), zero while holding.
+If no pose setpoint *arrives* for ``watchdog_timeout`` s, the controller latches the
+*measured* pose at that moment and holds it with zero desired wrench (the S axes then
+fall back to impedance control) until setpoints resume. A clock that jumps back (a
+simulation reset) drops all setpoints and holds the measured pose. Malformed setpoints
+are logged, counted and dropped; they never reach the law.
 """
 import json
 import signal
@@ -43,9 +52,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros import qos
-from lfd_ros.control_law import (HybridForceImpedanceLaw, QuaternionInterpolator,
-                                 ReferenceTwistEstimator, VectorInterpolator,
-                                 selection_matrix, stiffness_matrix)
+from lfd_ros.control_law import (HybridForceImpedanceLaw, LowPassFilter, selection_matrix,
+                                 stiffness_matrix)
+from lfd_ros.setpoints import DROPPED, RESTAMPED, SetpointTrack
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
                                      pose_from_msg, spin_events, stamp_to_sec,
@@ -110,10 +119,14 @@ PARAMS = {
         0.0, 1000.0),
     'watchdog_timeout': ParamSpec('pose setpoints older than this -> hold the measured pose [s]',
                                   0.005, 10.0),
-    'interpolation.min_period': ParamSpec('shortest setpoint ramp [s]', 0.0, 1.0),
-    'interpolation.max_period': ParamSpec('longest setpoint ramp [s]', 0.0, 1.0),
-    'interpolation.initial_period': ParamSpec('setpoint ramp before the period is measured [s]',
-                                              0.0, 1.0),
+    'interpolation.max_extrapolation': ParamSpec(
+        'longest extrapolation of the setpoints past the newest stamp [s] (then held)',
+        0.0, 1.0),
+    'interpolation.max_gap': ParamSpec(
+        'setpoints further apart than this are a step, not a ramp [s]', 1e-3, 10.0),
+    'interpolation.stamp_tolerance': ParamSpec(
+        'stamps further than this from the controller clock are replaced by the arrival '
+        'time [s]', 1e-3, 1e6),
     'stats_period': ParamSpec('log and publish statistics every ... [s] (wall time)',
                               0.1, 3600.0),
     'stats_capacity': ParamSpec('ticks kept for the timing statistics', 1000, 10_000_000),
@@ -237,17 +250,19 @@ class ControllerNode(Node):
             reference_velocity_damping=g('reference_velocity_damping'),
             acceleration_feedforward=g('acceleration_feedforward'))
         self.timeout = g('watchdog_timeout')
-        ip = dict(min_period=g('interpolation.min_period'),
-                  max_period=g('interpolation.max_period'),
-                  initial_period=g('interpolation.initial_period'))
-        self.ref_pos = VectorInterpolator((3,), **ip)
-        self.ref_quat = QuaternionInterpolator(**ip)
-        self.ref_wrench = VectorInterpolator((6,), **ip)
-        self.ref_k = VectorInterpolator((6, 6), **ip)
+        ip = dict(max_extrapolation=g('interpolation.max_extrapolation'),
+                  max_gap=g('interpolation.max_gap'),
+                  stamp_tolerance=g('interpolation.stamp_tolerance'))
+        self.ref_pos = SetpointTrack((3,), **ip)
+        self.ref_quat = SetpointTrack((4,), quaternion=True, **ip)
+        self.ref_wrench = SetpointTrack((6,), **ip)
+        self.ref_k = SetpointTrack((6, 6), **ip)
         self.ref_wrench.reset(np.zeros(6))
         self.ref_k.reset(self.k_default)
-        self.ref_twist = ReferenceTwistEstimator(
-            ip['min_period'], ip['max_period'], g('feedforward_filter_cutoff'))
+        self.lead = 0.0              # newest pose stamp - its arrival [s] (stiffness stamps)
+        self._twist = np.zeros(6)
+        self._accel = np.zeros(6)
+        self._accel_filter = LowPassFilter(6, g('feedforward_filter_cutoff'))
         self._use_twist = (self.law.reference_velocity_damping
                            or self.law.acceleration_feedforward)
         # -- state --------------------------------------------------------------------
@@ -266,7 +281,9 @@ class ControllerNode(Node):
         self.counts = {'rejected_pose': 0, 'rejected_wrench': 0, 'rejected_stiffness': 0,
                        'rejected_ft': 0, 'rejected_joint_state': 0, 'watchdog_trips': 0,
                        'wrench_timeouts': 0, 'saturated_ticks': 0, 'nonfinite_ticks': 0,
-                       'tank_scaled_ticks': 0, 'setpoints_pose': 0}
+                       'tank_scaled_ticks': 0, 'setpoints_pose': 0,
+                       'restamped_setpoints': 0, 'dropped_setpoints': 0, 'clock_jumps': 0,
+                       'repeated_states': 0}
         self.stats = TickStats(g('stats_capacity'), self.dt_nominal)
         self._t_start_wall = time.monotonic()
         # -- ROS I/O ------------------------------------------------------------------
@@ -364,9 +381,12 @@ class ControllerNode(Node):
             self._reject('rejected_pose', exc)
             return
         t = self.t_now
-        self.ref_pos.push(t, pos)
-        self.ref_quat.push(t, quat)
-        self.ref_twist.push(t, pos, quat, self.ref_pos.period)
+        stamp = stamp_to_sec(msg.header.stamp)
+        status = self.ref_pos.push(stamp, pos, t)
+        self.ref_quat.push(stamp, quat, t)
+        self._count_stamp(status)
+        if status != DROPPED:
+            self.lead = max(0.0, self.ref_pos.newest_stamp - t)
         self.t_pose = t
         self.counts['setpoints_pose'] += 1
         if not self.pose_active:
@@ -382,7 +402,7 @@ class ControllerNode(Node):
         except ValueError as exc:
             self._reject('rejected_wrench', exc)
             return
-        self.ref_wrench.push(self.t_now, w)
+        self._count_stamp(self.ref_wrench.push(stamp_to_sec(msg.header.stamp), w, self.t_now))
         self.t_wrench = self.t_now
         self.wrench_active = True
 
@@ -394,7 +414,14 @@ class ControllerNode(Node):
         except ValueError as exc:
             self._reject('rejected_stiffness', exc)
             return
-        self.ref_k.push(self.t_now, k)
+        # no header: placed beside the pose published with it (arrival + the pose lead)
+        self.ref_k.push(self.t_now + self.lead, k, self.t_now)
+
+    def _count_stamp(self, status):
+        if status == RESTAMPED:
+            self.counts['restamped_setpoints'] += 1
+        elif status == DROPPED:
+            self.counts['dropped_setpoints'] += 1
 
     def on_ft(self, msg):
         try:
@@ -432,8 +459,15 @@ class ControllerNode(Node):
                 self._publish(self.law.tau_prev, t0)  # (before the first valid state there
             return                                    # is none; the sim holds by itself)
         t = stamp_to_sec(msg.header.stamp)
-        if t <= 0.0:
-            t = time.monotonic()
+        if t <= 0.0 and self.t_now is not None:   # unstamped states (a simulation's very
+            t = time.monotonic()                  # first state is stamped 0: kept)
+        if t == self.t_now and self.started:      # the same state again (the lockstep sim
+            self.counts['repeated_states'] += 1   # re-sends it when no command came): the
+            self._publish(self.law.tau_prev, t0)  # same command, the law's state untouched
+            return
+        jumped = self.t_now is not None and t < self.t_now - 0.5 * self.timeout
+        if jumped:                                 # a simulation reset: drop the setpoints
+            self.t_now = None                      # (the torque rate limit stays in force)
         dt = self.dt_nominal if self.t_now is None else t - self.t_now
         dt = min(max(dt, 0.2 * self.dt_nominal), 5.0 * self.dt_nominal)
         self.t_now = t
@@ -441,6 +475,12 @@ class ControllerNode(Node):
         m.update(self.q, self.dq)
         if not self.started:
             self._start(m)
+        elif jumped:
+            self.counts['clock_jumps'] += 1
+            self.pose_active = self.wrench_active = False
+            self._hold_measured(m)
+            self.get_logger().warn(f'clock jumped back to t = {t:.3f} s: setpoints dropped, '
+                                   'holding the measured pose')
         # watchdog
         if self.pose_active and t - self.t_pose > self.timeout:
             self._hold(m, f'setpoints stale for {t - self.t_pose:.3f} s > {self.timeout} s '
@@ -450,11 +490,19 @@ class ControllerNode(Node):
             self.ref_wrench.reset(np.zeros(6))
             self.counts['wrench_timeouts'] += 1
         law = self.law
-        twist_d, accel_d = self.ref_twist.sample(t) if self._use_twist else (None, None)
+        pos_d, quat_d = self.ref_pos.sample(t), self.ref_quat.sample(t)
+        twist_d = accel_d = None
+        if self._use_twist:
+            tw, ac = self._twist, self._accel
+            tw[:3] = self.ref_pos.velocity
+            tw[3:] = self.ref_quat.velocity
+            ac[:3] = self.ref_pos.acceleration
+            ac[3:] = self.ref_quat.acceleration
+            twist_d, accel_d = tw, self._accel_filter.update(ac, dt)
         tau = law.compute(self.q, self.dq, m.jacobian, m.mass_matrix, m.nonlinear, m.gravity,
-                          m.tcp_position, m.tcp_quaternion, self.ref_pos.sample(t),
-                          self.ref_quat.sample(t), self.ref_wrench.sample(t),
-                          self.ref_k.sample(t), self.wrench_meas, dt, twist_d, accel_d)
+                          m.tcp_position, m.tcp_quaternion, pos_d, quat_d,
+                          self.ref_wrench.sample(t), self.ref_k.sample(t), self.wrench_meas,
+                          dt, twist_d, accel_d)
         last = law.last
         if last.saturated:
             self.counts['saturated_ticks'] += 1
@@ -475,9 +523,8 @@ class ControllerNode(Node):
     def _start(self, m):
         """First joint state: hold the measured pose, start the rate limiter at gravity."""
         self.started = True
-        self.ref_pos.reset(m.tcp_position)
-        self.ref_quat.reset(m.tcp_quaternion)
-        self.ref_twist.reset()
+        self._hold_measured(m)
+        self.pose_active = self.wrench_active = False
         if self.posture == 'initial':
             self.law.q_null[:] = self.q
         self.law.reset(tau_init=m.gravity)
@@ -486,14 +533,18 @@ class ControllerNode(Node):
     def _hold(self, m, why):
         self.pose_active = False
         self.counts['watchdog_trips'] += 1
-        self.ref_pos.reset(m.tcp_position)
-        self.ref_quat.reset(m.tcp_quaternion)
-        self.ref_twist.reset()
-        self.ref_wrench.reset(np.zeros(6))
+        self._hold_measured(m)
         self.wrench_active = False
         self.law.force_pi.reset()
         self.get_logger().warn(f'watchdog: {why}; holding the measured pose '
                                f'{np.round(m.tcp_position, 4).tolist()}')
+
+    def _hold_measured(self, m):
+        """Drop the pose / wrench setpoints: hold the measured pose, zero wrench."""
+        self.ref_pos.reset(m.tcp_position)
+        self.ref_quat.reset(m.tcp_quaternion)
+        self.ref_wrench.reset(np.zeros(6))
+        self._accel_filter.reset()
 
     # -- statistics ---------------------------------------------------------------------
     def stats_dict(self, since_mark=False):

@@ -17,7 +17,10 @@ frame, or empty for the learned goal) and ``duration`` (0: the learned tau). The
   [N/m] and rx, ry, rz [Nm/rad]) from sigma by (27) (``stiffness_mode`` K_var), or a
   constant level (K_min, K_max, K_const: the Table 1 comparison).
 
-Setpoint ``k`` is stamped ``t_start + k / rate`` and is the DMP state after ``k`` steps
+Setpoint ``k`` is published at ``t_start + k / rate`` on the node clock, stamped
+``t_start + lookahead + k / rate`` (when the arm should be there: the controller
+renders setpoints by their stamps, and the look-ahead covers the transport delay so that
+the setpoints around "now" have always arrived). It is the DMP state after ``k`` steps
 of exactly ``1 / rate`` -- the row ``t = k / rate`` of ``lfd-rollout`` for the same
 model, start, goal, duration and ``--dt 1/rate`` (``--t-end duration + hold_after``), to
 the stepper's accuracy: ``max_substep`` defaults to a quarter of the kernel spacing in
@@ -91,6 +94,9 @@ PARAMS = {
                              'min(2 ms, tau / (4 (N - 1))), a quarter kernel spacing',
                              0.0, 0.1),
     'frame_id': ParamSpec('frame of the setpoints and of accepted goals (the base frame)'),
+    'lookahead': ParamSpec('setpoints are stamped this far ahead of their publication [s] '
+                           '(covers the transport delay; goal changes act this much later)',
+                           0.0, 1.0),
 }
 
 
@@ -231,6 +237,7 @@ class Playback(Node):
         self._publish_selection(model, path)
         self._run = _Run(model, stepper, rate, p['stiffness_mode'],
                          self.get_clock().now().nanoseconds,
+                         int(round(float(p['lookahead']) * _NS)),
                          stepper.tau + float(p['hold_after']))
         self._publish(stepper.output())
         self._set_state('running')
@@ -277,7 +284,7 @@ class Playback(Node):
     def _publish(self, out):
         run = self._run
         pos, quat, wrench, sigma = out
-        stamp_ns = run.t0_ns + int(round(run.k * _NS / run.rate))
+        stamp_ns = run.t0_ns + run.lookahead_ns + int(round(run.k * _NS / run.rate))
         stamp = Time(nanoseconds=stamp_ns).to_msg()
         frame = self.p['frame_id']
         mp, mw, mk = self._msg_pose, self._msg_wrench, self._msg_k
@@ -304,11 +311,12 @@ class Playback(Node):
 class _Run:
     """One motion: its stepper and step counter (setpoint k is at t = k / rate)."""
 
-    def __init__(self, model, stepper, rate, mode, t0_ns, t_end):
+    def __init__(self, model, stepper, rate, mode, t0_ns, lookahead_ns, t_end):
         self.model, self.stepper, self.rate, self.mode = model, stepper, rate, mode
         self.tau = stepper.tau
         self.dt = 1.0 / rate
         self.t0_ns = t0_ns
+        self.lookahead_ns = lookahead_ns
         self.k = 0
         self.k_end = int(math.floor(t_end * rate + 1e-9))
         self.late = 0

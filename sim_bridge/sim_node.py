@@ -226,8 +226,10 @@ class SimNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, 'ft_sensor/wrench', qos.STATE)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK)
         self.pub_stats = self.create_publisher(String, 'sim/stats', qos.LATCHED)
+        # lockstep needs every command (reliable); in realtime the newest wins, and a
+        # reliable reader would hold newer samples back while it waits for a lost one
         self.create_subscription(Float64MultiArray, 'franka/effort_command', self._on_command,
-                                 qos.COMMAND)
+                                 qos.COMMAND if self.lockstep else qos.STATE)
         self.create_subscription(WrenchStamped, 'sim/hand_wrench', self._on_hand_wrench,
                                  qos.INPUT)
         self.create_service(Trigger, 'sim/reset', self._on_reset)

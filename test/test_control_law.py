@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 from lfd_ros import control_law as CL
 from lfd_ros import quaternion as Q
 from lfd_ros.robot_model import HOME_Q, TORQUE_LIMITS, RobotModel
+from lfd_ros.setpoints import SetpointTrack
 
 DT = 0.001
 
@@ -172,51 +173,6 @@ def test_stiffness_matrix_validation():
             CL.stiffness_matrix(bad)
     with pytest.raises(ValueError):
         CL.stiffness_matrix([5000, 1, 1, 1, 1, 1], max_translational=3000)
-
-
-def test_interpolators_continuous_and_reach_setpoints():
-    ip = CL.VectorInterpolator((3,), initial_period=0.01)
-    ip.reset(np.zeros(3))
-    ip.push(0.0, np.ones(3))
-    np.testing.assert_allclose(ip.sample(0.005), 0.5)        # halfway after half a period
-    np.testing.assert_allclose(ip.sample(0.02), 1.0)         # reached, and held
-    # a new setpoint mid-ramp starts from the rendered value: no jump
-    ip.push(0.02, [2.0, 2.0, 2.0])
-    ip.push(0.025, [3.0, 3.0, 3.0])
-    before = ip.sample(0.025).copy()
-    ip.sample(0.0251)
-    assert np.all(np.abs(ip.value - before) < 0.1)
-    # period estimate follows the arrival rate (5 ms here)
-    for i in range(50):
-        ip.push(0.03 + 0.005 * i, [float(i)] * 3)
-    assert abs(ip.period - 0.005) < 1e-4
-    # quaternion ramps are slerps (checked against quaternion.slerp) along the short arc
-    rng = np.random.default_rng(5)
-    qa, qb = random_quat(rng), random_quat(rng)
-    qi = CL.QuaternionInterpolator(initial_period=0.01)
-    qi.reset(qa)
-    qi.push(0.0, -qb if np.dot(qa, qb) > 0 else qb)          # the far sign on purpose
-    for s in (0.0, 0.3, 0.7, 1.0):
-        got = qi.sample(0.01 * s)
-        ref = Q.slerp(qa, qb, s)
-        assert min(np.linalg.norm(got - ref), np.linalg.norm(got + ref)) < 1e-9
-
-
-def test_quaternion_interpolator_reset_then_push_stays_finite():
-    """A hold (reset) in the middle of a ramp, then new setpoints: no 0/0 slerp."""
-    rng = np.random.default_rng(9)
-    qi = CL.QuaternionInterpolator(initial_period=0.01)
-    qa, qb, qc = random_quat(rng), random_quat(rng), random_quat(rng)
-    qi.reset(qa)
-    qi.push(0.0, qb)
-    qi.sample(0.004)
-    qi.reset(qc)                              # watchdog latches the measured orientation
-    for t in (0.005, 0.006, 0.02):
-        assert np.all(np.isfinite(qi.sample(t)))
-    qi.push(0.02, qc)                         # same as the held one: zero-length ramp
-    assert np.allclose(qi.sample(0.025), qc)
-    qi.push(0.03, qa)
-    assert np.all(np.isfinite(qi.sample(0.035)))
 
 
 def test_force_pi_antiwindup():
@@ -590,42 +546,6 @@ def test_force_control_against_wall_feedforward_and_pi(robot):
 # tracking a moving reference: damping the twist error + acceleration feed-forward
 # ---------------------------------------------------------------------------------------
 
-def test_reference_twist_estimator_matches_the_ramp_velocity():
-    """Against the analytic twist of a known motion, and the zeroing rules."""
-    est = CL.ReferenceTwistEstimator(min_period=0.001, max_period=0.05, filter_cutoff=0.0)
-    v = np.array([0.1, -0.05, 0.02])
-    w = np.array([0.1, 0.5, -0.2])                       # constant base-axes angular velocity
-    a = np.array([0.3, 0.0, -0.1])                       # constant linear acceleration
-    rng = np.random.default_rng(11)
-    q0 = random_quat(rng)
-    tp = 0.01
-    for k in range(20):
-        t = k * tp
-        pos = v * t + 0.5 * a * t * t
-        quat = Q.multiply(Q.quat_from_rotvec(w * t), q0)
-        est.push(t, pos, quat, tp)
-        twist, acc = est.sample(t + 0.5 * tp)
-        if k == 0:
-            assert not twist.any() and not acc.any()      # first setpoint: zero
-        else:
-            # the ramp from setpoint k-1 to k: mean velocity over that interval
-            np.testing.assert_allclose(twist[:3], v + a * (t - 0.5 * tp), atol=1e-12)
-            np.testing.assert_allclose(twist[3:], w, atol=1e-10)
-        if k >= 2:
-            np.testing.assert_allclose(acc[:3], a, atol=1e-9)
-            np.testing.assert_allclose(acc[3:], 0.0, atol=1e-7)
-    # stale (no setpoint for > 2 periods): the reference stands still
-    assert not np.any(est.sample(t + 3 * tp)[0])
-    # an arrival gap beyond max_period: zero, and the next one starts a fresh estimate
-    est.push(t + 0.2, pos, quat, tp)
-    assert not np.any(est.sample(t + 0.2)[0])
-    est.push(t + 0.21, pos + v * tp, quat, tp)
-    np.testing.assert_allclose(est.sample(t + 0.21)[0][:3], v, atol=1e-12)
-    assert not np.any(est.sample(t + 0.21)[1])          # first velocity: no acceleration
-    est.reset()
-    assert not np.any(est.sample(t + 0.215)[0])
-
-
 def test_reference_at_rest_gives_the_same_torque(robot):
     """V_d = A_d = 0: the tracking form is exactly the thesis' (24), with a moving arm."""
     rng = np.random.default_rng(12)
@@ -661,34 +581,36 @@ def test_reference_at_rest_gives_the_same_torque(robot):
 
 
 def _track(robot, law, x0, quat0, steps, setpoint_period=0.01):
-    """Smooth moving reference streamed at 100 Hz through the controller's interpolators
-    and twist estimator: x = x0 + 0.05 sin(2 t) (peak 0.1 m/s), rotation about base y by
+    """Smooth moving reference streamed at 100 Hz (stamped 50 ms ahead) through the
+    controller's setpoint tracks: x = x0 + 0.05 sin(2 t) (peak 0.1 m/s), rotation about base y by
     0.25 sin(2 t) rad (peak 0.5 rad/s). Returns the pose errors against the rendered
     reference after 0.5 s: (position error (m,3) [m], orientation error (m,3) [rad])."""
     plant = Plant(robot, HOME_Q['empty'])
     robot.update(plant.q, plant.dq)
     law.reset(tau_init=robot.gravity)
-    ip = dict(min_period=0.001, max_period=0.05, initial_period=setpoint_period)
-    ref_p, ref_q = CL.VectorInterpolator((3,), **ip), CL.QuaternionInterpolator(**ip)
+    ref_p = SetpointTrack((3,))
+    ref_q = SetpointTrack((4,), quaternion=True)
     ref_p.reset(x0)
     ref_q.reset(quat0)
-    est = CL.ReferenceTwistEstimator(0.001, 0.05, filter_cutoff=10.0)
+    acc_filter = CL.LowPassFilter(6, 10.0)
+    lookahead = 0.05
     every = int(round(setpoint_period / DT))
     k = CL.stiffness_matrix([600.0] * 3 + [15.0] * 3)
     ep, eo = [], []
     for i in range(steps):
         t = i * DT
-        if i % every == 0:
-            s = np.sin(2.0 * t)
+        if i % every == 0:                   # published lookahead s before its stamp
+            ts = t + lookahead
+            s = np.sin(2.0 * ts)
             pos = x0 + [0.05 * s, 0.0, 0.0]
             quat = Q.multiply(Q.quat_from_rotvec([0.0, 0.25 * s, 0.0]), quat0)
-            ref_p.push(t, pos)
-            ref_q.push(t, quat)
-            est.push(t, pos, quat, ref_p.period)
+            ref_p.push(ts, pos, t)
+            ref_q.push(ts, quat, t)
         robot.update(plant.q, plant.dq)
         x, quat_m = robot.tcp_position.copy(), robot.tcp_quaternion.copy()
         xd, qd = ref_p.sample(t).copy(), ref_q.sample(t).copy()
-        twist, acc = est.sample(t)
+        twist = np.concatenate([ref_p.velocity, ref_q.velocity])
+        acc = acc_filter.update(np.concatenate([ref_p.acceleration, ref_q.acceleration]), DT)
         tau = law.compute(plant.q, plant.dq, robot.jacobian, robot.mass_matrix,
                           robot.nonlinear, robot.gravity, x, quat_m, xd, qd, np.zeros(6), k,
                           np.zeros(6), DT, twist, acc).copy()

@@ -2,10 +2,11 @@
 processes, with an in-test rclpy client that publishes the setpoints.
 
 The client paces itself on the simulated time: it subscribes to /clock (200 Hz) and
-publishes one desired pose (and wrench, stiffness) per clock message, i.e. setpoints at
-200 Hz of simulated time, as lfd_playback would. It measures on /franka/ee_pose (200 Hz)
-and /ft_sensor/wrench (1 kHz). The sim's lockstep mode makes the loop run as fast as the
-controller computes; results are deterministic up to setpoint arrival jitter.
+publishes desired poses (and wrenches, stiffness) stamped on a 5 ms grid 50 ms ahead of
+the clock, as lfd_playback does. It measures on /franka/ee_pose (200 Hz) and
+/ft_sensor/wrench (1 kHz). The sim's lockstep mode makes the loop run as fast as the
+controller computes; since the controller renders setpoints by their stamps, a run does
+not depend on when the setpoints arrived (tested below).
 """
 import json
 import math
@@ -32,6 +33,9 @@ from lfd_ros.ros_conversions import fill_pose_msg, fill_stamp, fill_wrench_msg, 
 from sim_bridge import scenes
 
 _GROUPS = iter(range(1000))
+NS = 1_000_000_000
+GRID_NS = 5_000_000          # setpoint stamps every 5 ms (200 Hz) of simulated time
+LOOKAHEAD = 0.05             # stamped this far ahead of the clock [s], like lfd_playback
 DRAWING_YAML = os.path.join(config_dir(), 'controller_drawing.yaml')
 
 
@@ -59,7 +63,15 @@ class SetpointClient:
         self.lock = threading.Lock()
         self.t_sim = None
         self.ref = None            # fn(t) -> (pos, quat, wrench or None, stiffness or None)
-        self.t_ref0 = 0.0
+        self.t_ref0 = 0.0          # stamp [s] of ref(0)
+        self._ref0_ns = 0
+        self._absolute = False
+        self.lookahead_ns = int(LOOKAHEAD * NS)
+        self.burst = False         # publish every other clock tick only (arrival jitter)
+        self._ticks = 0
+        self._next_ns = None       # next grid stamp to publish [ns]
+        self._last_ns = 0
+        self._ref0_ready = threading.Event()
         self.poses = []            # (t, pos (3,), quat (4,))
         self.wrenches = []         # (t, wrench (6,))
         self.stats = None
@@ -83,18 +95,34 @@ class SetpointClient:
 
     # -- callbacks ----------------------------------------------------------------------
     def _on_clock(self, msg):
-        t = msg.clock.sec + 1e-9 * msg.clock.nanosec
-        self.t_sim = t
+        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+        self.t_sim = t_ns / NS
         ref = self.ref
         if ref is None:
             return
-        pos, quat, wrench, stiff = ref(t - self.t_ref0)
+        self._ticks += 1
+        if self.burst and self._ticks % 2:
+            return                         # publish in pairs: later arrival, same stamps
+        if self._next_ns is None:          # first tick of a new reference
+            self._next_ns = max(t_ns, self._last_ns + GRID_NS)
+            self._ref0_ns = 0 if self._absolute else self._next_ns
+            self.t_ref0 = self._ref0_ns / NS
+            self._ref0_ready.set()
+        # every grid stamp up to now + lookahead (also the ones of a missed clock tick)
+        while self._next_ns <= t_ns + self.lookahead_ns:
+            self._publish_setpoint(ref, self._next_ns)
+            self._last_ns = self._next_ns
+            self._next_ns += GRID_NS
+
+    def _publish_setpoint(self, ref, s_ns):
+        pos, quat, wrench, stiff = ref((s_ns - self._ref0_ns) / NS)
+        s = s_ns / NS
         if pos is not None:
-            fill_stamp(self._pose_msg.header.stamp, t)
+            fill_stamp(self._pose_msg.header.stamp, s)
             fill_pose_msg(self._pose_msg, pos, quat)
             self.pub_pose.publish(self._pose_msg)
         if wrench is not None:
-            fill_stamp(self._wrench_msg.header.stamp, t)
+            fill_stamp(self._wrench_msg.header.stamp, s)
             fill_wrench_msg(self._wrench_msg, wrench)
             self.pub_wrench.publish(self._wrench_msg)
         if stiff is not None:
@@ -143,10 +171,16 @@ class SetpointClient:
             _, p, q = self.poses[-1]
         return p.copy(), q.copy()
 
-    def drive(self, ref):
-        """Start publishing ``ref(t - now)`` on every clock tick."""
-        self.t_ref0 = self.t_sim
+    def drive(self, ref, absolute=False):
+        """Publish ``ref(t - t0)`` stamped ``t`` on a 5 ms grid, ``lookahead`` s ahead of the
+        simulated time, as lfd_playback does; ``t0`` (returned) is the first stamp of the
+        new reference, right after the last one published for the previous reference
+        (``absolute``: ``ref(t)``, t0 = 0)."""
+        self._ref0_ready.clear()
+        self._next_ns = None
+        self._absolute = absolute
         self.ref = ref
+        assert self._ref0_ready.wait(30.0), 'no /clock tick to start the reference'
         return self.t_ref0
 
     def poses_since(self, t0):
@@ -184,13 +218,13 @@ def constant(pos, quat, wrench=None, stiffness=None):
 
 
 class Rig:
-    def __init__(self, scene, controller_params=None, params_file=None):
+    def __init__(self, scene, controller_params=None, params_file=None, sim_params=None):
         self.group = ProcessGroup(domain_id=pick_domain_id(os.getpid() + 31 * next(_GROUPS)))
         self.group.__enter__()
         try:
             self.sim = self.group.start('lfd_sim', params={
                 'mode': 'lockstep', 'scene': scene, 'clock_rate': 200.0,
-                'ee_pose_rate': 200.0, 'stats_period': 5.0})
+                'ee_pose_rate': 200.0, 'stats_period': 5.0, **(sim_params or {})})
             # watchdog 0.5 s (default 0.1 s): the test client is a Python process on 2 shared
             # cores and can be descheduled for a few 100 ms of simulated time; the watchdog
             # test below uses this value too
@@ -219,6 +253,56 @@ def empty_rig():
 
 
 # ---------------------------------------------------------------------------------------
+
+def test_same_stamps_same_motion_whatever_the_arrival():
+    """Setpoints are rendered by stamp: two runs of the same stamped reference, one with
+    every setpoint published as soon as due, one publishing in pairs on every other clock
+    tick (5 ms of simulated time later, plus whatever the machine adds), give the same
+    motion. The reference starts at the pose the controller holds at t = 0 (Pinocchio
+    forward kinematics of HOME_Q, as in the controller) and moves from t = 1 s. First in
+    this module: the module's shared rigs, spinning in lockstep, would load the machine."""
+    from lfd_ros.robot_model import HOME_Q, RobotModel
+    m = RobotModel('none')
+    m.update(np.asarray(HOME_Q['empty'], float), np.zeros(7))
+    p0, q0 = m.tcp_position.copy(), m.tcp_quaternion.copy()
+    move = _tracking_ref(p0, q0, None)
+    t_move, t_end = 1.0, 3.6
+
+    def ref(t):
+        return move(t - t_move) if t >= t_move else (p0, q0, None, None)
+
+    runs = []
+    for burst in (False, True):
+        rig = Rig('empty', sim_params={'lockstep_timeout': 2.0, 'joint_position_noise': 0.0,
+                                       'joint_velocity_noise': 0.0})
+        try:
+            c = rig.client
+            c.burst = burst
+            c.drive(ref, absolute=True)
+            c.wait_sim(t_end + 0.1 - c.t_sim)
+            t, pos, quat = c.poses_since(t_move)
+            c.wait_sim(0.05)
+            runs.append(({round(ti, 4): i for i, ti in enumerate(t) if ti <= t_end}, pos, quat,
+                         dict(c.stats)))
+        finally:
+            rig.close()
+    (ia, pa, qa, sa), (ib, pb, qb, sb) = runs
+    common = sorted(set(ia) & set(ib))
+    assert len(common) > 0.9 * (t_end - t_move) * 200          # 200 Hz poses, few lost
+    dp = np.array([np.linalg.norm(pa[ia[k]] - pb[ib[k]]) for k in common])
+    dq = np.array([Q.rotation_angle(qa[ia[k]], qb[ib[k]]) for k in common])
+    ref_p = np.array([ref(k)[0] for k in common])
+    err = np.array([np.linalg.norm(pa[ia[k]] - ref(k)[0]) for k in common])
+    print(f'same stamps, different arrival: max position difference {dp.max():.3e} m, '
+          f'orientation {dq.max():.3e} rad over {len(common)} poses; tracking RMS '
+          f'{np.sqrt(np.mean(err ** 2)) * 1e3:.3f} mm (moved up to '
+          f'{np.linalg.norm(ref_p - p0, axis=1).max() * 1e3:.0f} mm); restamped '
+          f'{sa["restamped_setpoints"]}/{sb["restamped_setpoints"]}, dropped '
+          f'{sa["dropped_setpoints"]}/{sb["dropped_setpoints"]}')
+    assert sa['watchdog_trips'] == sb['watchdog_trips'] == 0, 'setpoint stream stalled'
+    assert np.linalg.norm(ref_p - p0, axis=1).max() > 0.1      # it really moved
+    assert dp.max() < 1e-12 and dq.max() < 1e-12             # bit for bit, in practice
+
 
 def test_hold_drift_below_1mm(empty_rig):
     c = empty_rig.client

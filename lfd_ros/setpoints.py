@@ -1,0 +1,261 @@
+"""Stamped setpoint streams rendered at the controller rate, by their header stamps.
+
+Pure numpy (no rclpy): used by ``controller_node`` and its tests.
+
+Why by stamp and not by arrival: a setpoint ``k`` of ``lfd_playback`` carries the time
+``t_k`` at which the arm should be there (simulated time in the sim, robot time on the
+arm). Rendering it at ``t_k`` makes the reference a function of the stamps alone, so
+what the arm is asked to do does not depend on when, under the machine's load, the
+message happened to arrive: a lockstep simulation is then repeatable run after run, and
+the tracking error measured against the setpoint stamps is the controller's, not a
+transport delay. ``lfd_playback`` stamps each setpoint ``lookahead`` seconds ahead of
+its publication so that the two setpoints around "now" have always arrived.
+
+Rendering (:class:`SetpointTrack`)
+    linear (vectors) or slerp (unit quaternions, sign-continuous) between the two
+    stamped setpoints around ``t``; the segment velocity ``(v_{k+1} - v_k) / (t_{k+1} -
+    t_k)`` (angular velocity in base axes for quaternions) is the exact derivative of that
+    rendering, and the acceleration is the difference of neighbouring segment velocities
+    (piecewise constant: the caller low-pass filters it).
+    Past the newest stamp (a publisher without lookahead, or a stream that stopped), the
+    last segment is extrapolated for at most ``max_extrapolation`` s, then held.
+    Setpoints further apart than ``max_gap`` are not interpolated: the new value is a step
+    at its stamp (sparse "go there" commands keep their meaning).
+    The first setpoint after :meth:`~SetpointTrack.reset` ramps from the held value at
+    the time it arrived to the setpoint at its stamp (or steps, if that stamp is not in
+    the future).
+Stamps that cannot be used
+    zero stamps (a publisher that does not stamp) and stamps more than
+    ``stamp_tolerance`` s away from the controller clock (another clock: wall time
+    against simulated time) are replaced by the arrival time; stamps not newer than the
+    newest one are dropped (an equal stamp replaces the value). The caller counts these.
+"""
+import math
+
+import numpy as np
+
+from lfd_ros.control_law import orientation_error
+
+__all__ = ['SetpointTrack', 'ACCEPTED', 'REPLACED', 'RESTAMPED', 'DROPPED']
+
+ACCEPTED, REPLACED, RESTAMPED, DROPPED = 'accepted', 'replaced', 'restamped', 'dropped'
+
+
+def _rotate_by(rotvec, q, out):
+    """``exp(rotvec / 2) * q`` (rotate ``q`` by ``rotvec`` [rad] about base axes)."""
+    rx, ry, rz = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
+    th = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if th < 1e-12:
+        out[:] = q
+        return out
+    s = math.sin(0.5 * th) / th
+    w1, x1, y1, z1 = math.cos(0.5 * th), rx * s, ry * s, rz * s
+    w2, x2, y2, z2 = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    out[0] = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    out[1] = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    out[2] = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    out[3] = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+    return out
+
+
+class SetpointTrack:
+    """A stream of stamped setpoints, rendered at any time (see the module docstring).
+
+    Parameters
+    ----------
+    shape : tuple
+        Shape of one value: ``(3,)`` position [m], ``(6,)`` wrench [N, Nm], ``(6, 6)``
+        stiffness, or ``(4,)`` with ``quaternion=True`` (w, x, y, z).
+    quaternion : bool
+        Values are unit quaternions: slerp, sign continuity, angular velocity (3,).
+    capacity : int
+        Setpoints kept (the oldest half is dropped when full).
+    max_extrapolation : float
+        Longest extrapolation past the newest stamp [s] (0: hold at once).
+    max_gap : float
+        Stamps further apart than this [s] are a step, not a ramp.
+    stamp_tolerance : float
+        Stamps further than this [s] from the caller's clock are replaced by it.
+    """
+
+    def __init__(self, shape, quaternion=False, capacity=64, max_extrapolation=0.02,
+                 max_gap=0.1, stamp_tolerance=1.0):
+        self.shape = tuple(shape)
+        self.quaternion = bool(quaternion)
+        if self.quaternion and self.shape != (4,):
+            raise ValueError('a quaternion track has shape (4,)')
+        self.vshape = (3,) if self.quaternion else self.shape
+        self.capacity = int(capacity)
+        if self.capacity < 4:
+            raise ValueError('capacity must be >= 4')
+        self.max_extrapolation = float(max_extrapolation)
+        self.max_gap = float(max_gap)
+        self.stamp_tolerance = float(stamp_tolerance)
+        self.t = np.zeros(self.capacity)
+        self.v = np.zeros((self.capacity,) + self.shape)
+        self.rate = np.zeros((self.capacity,) + self.vshape)   # velocity of segment i -> i+1
+        self.step = np.zeros(self.capacity, dtype=bool)        # segment i -> i+1 is a step
+        self.n = 0
+        self.anchored = False                  # point 0 is the held value (no extrapolation)
+        self.held = np.zeros(self.shape)
+        if self.quaternion:
+            self.held[0] = 1.0
+        self.value = self.held.copy()          # output buffers of sample()
+        self.velocity = np.zeros(self.vshape)
+        self.acceleration = np.zeros(self.vshape)
+        self._dv = np.zeros(self.vshape)
+
+    # -- input -----------------------------------------------------------------------
+    def reset(self, value):
+        """Forget all setpoints and hold ``value`` (no motion) until the next push."""
+        self.n = 0
+        self.anchored = False
+        self.held[...] = value
+        if self.quaternion:
+            self.held /= np.linalg.norm(self.held)
+
+    @property
+    def newest_stamp(self):
+        """Stamp of the newest setpoint [s], or None."""
+        return float(self.t[self.n - 1]) if self.n else None
+
+    def push(self, stamp, value, t_now):
+        """Add the setpoint ``value`` stamped ``stamp`` [s], arrived at ``t_now`` [s].
+
+        Returns one of ACCEPTED, REPLACED (same stamp as the newest), RESTAMPED (the
+        stamp was unusable: placed at ``t_now``), DROPPED (older than the newest).
+        """
+        status = ACCEPTED
+        if stamp <= 0.0 or abs(stamp - t_now) > self.stamp_tolerance:
+            stamp, status = t_now, RESTAMPED
+        n = self.n
+        if n:
+            last = self.t[n - 1]
+            if stamp < last:
+                return DROPPED
+            if stamp == last:
+                self._store(n - 1, value)
+                if n >= 2:
+                    self._segment(n - 2)
+                return REPLACED if status == ACCEPTED else status
+        if n == 0:
+            if stamp > t_now:                    # a ramp from what is held now
+                self._append(t_now, self.held)
+                self.anchored = True
+        if self.n == self.capacity:
+            keep = self.capacity // 2
+            self.t[:keep] = self.t[self.n - keep:self.n]
+            self.v[:keep] = self.v[self.n - keep:self.n]
+            self.rate[:keep] = self.rate[self.n - keep:self.n]
+            self.step[:keep] = self.step[self.n - keep:self.n]
+            self.n = keep
+            self.anchored = False
+        self._append(stamp, value)
+        if self.n >= 2:
+            self._segment(self.n - 2)
+        return status
+
+    def _store(self, i, value):
+        v = self.v[i]
+        v[...] = value
+        if self.quaternion:
+            v /= math.sqrt(float(np.dot(v, v)))
+            ref = self.v[i - 1] if i > 0 else self.held
+            if float(np.dot(v, ref)) < 0.0:      # sign continuity: the short arc
+                v *= -1.0
+
+    def _append(self, stamp, value):
+        i = self.n
+        self.t[i] = stamp
+        self._store(i, value)
+        self.rate[i] = 0.0
+        self.step[i] = False
+        self.n = i + 1
+
+    def _segment(self, i):
+        """Velocity of the segment i -> i+1 (zero and a step when the gap is too long)."""
+        dt = self.t[i + 1] - self.t[i]
+        if dt <= 0.0 or dt > self.max_gap:
+            self.rate[i] = 0.0
+            self.step[i] = True
+            return
+        self.step[i] = False
+        if self.quaternion:
+            orientation_error(self.v[i + 1], self.v[i], out=self.rate[i])
+            self.rate[i] /= dt
+        else:
+            np.subtract(self.v[i + 1], self.v[i], out=self.rate[i])
+            self.rate[i] /= dt
+
+    # -- output ----------------------------------------------------------------------
+    def sample(self, t):
+        """Rendered value at ``t`` [s]; also sets :attr:`velocity` and :attr:`acceleration`.
+
+        Returns an internal buffer (copy it to keep it).
+        """
+        n = self.n
+        val, vel, acc = self.value, self.velocity, self.acceleration
+        vel[...] = 0.0
+        acc[...] = 0.0
+        if n == 0:
+            val[...] = self.held
+            return val
+        ts = self.t
+        if t <= ts[0]:
+            val[...] = self.v[0]
+            return val
+        if t >= ts[n - 1]:
+            if (n >= (3 if self.anchored else 2) and not self.step[n - 2]
+                    and self.max_extrapolation > 0.0):
+                h = t - ts[n - 1]
+                if h <= self.max_extrapolation:
+                    vel[...] = self.rate[n - 2]
+                    self._acceleration(n - 2)
+                else:
+                    h = self.max_extrapolation
+                self._advance(n - 1, n - 2, h)
+            else:
+                val[...] = self.v[n - 1]
+            return val
+        i = int(np.searchsorted(ts[:n], t, side='right')) - 1   # ts[i] <= t < ts[i+1]
+        if self.step[i]:
+            val[...] = self.v[i]
+            return val
+        vel[...] = self.rate[i]
+        self._acceleration(i)
+        self._interpolate(i, (t - ts[i]) / (ts[i + 1] - ts[i]))
+        return val
+
+    def _acceleration(self, i):
+        if i >= 1 and not self.step[i - 1]:
+            ts = self.t
+            np.subtract(self.rate[i], self.rate[i - 1], out=self._dv)
+            self.acceleration[...] = self._dv / (0.5 * (ts[i + 1] - ts[i - 1]))
+
+    def _advance(self, i, seg, h):
+        """value = point i moved on by segment ``seg``'s velocity for ``h`` s."""
+        if self.quaternion:
+            _rotate_by(self.rate[seg] * h, self.v[i], self.value)
+        else:
+            np.multiply(self.rate[seg], h, out=self.value)
+            self.value += self.v[i]
+
+    def _interpolate(self, i, a):
+        a0, a1 = self.v[i], self.v[i + 1]
+        out = self.value
+        if self.quaternion:
+            dot = min(float(np.dot(a0, a1)), 1.0)     # >= 0 by sign continuity
+            om = math.acos(dot)
+            if om < 1e-9:
+                np.subtract(a1, a0, out=out)
+                out *= a
+                out += a0
+            else:
+                s = math.sin(om)
+                np.multiply(a0, math.sin((1.0 - a) * om) / s, out=out)
+                out += (math.sin(a * om) / s) * a1
+            out /= math.sqrt(float(np.dot(out, out)))
+        else:
+            np.subtract(a1, a0, out=out)
+            out *= a
+            out += a0
