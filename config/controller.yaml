@@ -43,6 +43,9 @@ controller:
     torque_rate_limit: 1000.0
     # tau_comp = C dq + g (true) or g (false)
     coriolis_compensation: true
+    # add g(q) to the command: true for lfd_sim; false on a Franka through franka_ros2 /
+    # libfranka, which adds its own gravity model (config/controller_franka.yaml)
+    gravity_compensation: true
     # energy tank that keeps stiffness changes passive [J]
     energy_tank:
       initial: 0.5

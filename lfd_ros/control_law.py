@@ -512,6 +512,12 @@ class HybridForceImpedanceLaw:
         [Nm/s].
     coriolis_compensation : bool
         ``tau_comp = C dq + g`` (True) or ``g`` only.
+    gravity_compensation : bool
+        Include ``g(q)`` in ``tau_comp`` and so in the command (True: the simulation, or a
+        robot whose torque interface expects the full torque). False for a Franka through
+        libfranka / franka_ros2: the arm adds its own gravity model, and the commanded
+        torque, which the saturation and the rate limit then act on, excludes it. The
+        fallback torque of a non-finite tick is then zero (the arm still holds itself).
     tank_initial, tank_max, tank_min : float
         Energy tank [J] (:class:`EnergyTank`). ``tank_max = inf`` with a huge initial
         energy effectively disables it.
@@ -536,6 +542,7 @@ class HybridForceImpedanceLaw:
                  force_contact_threshold=0.0, force_filter_cutoff=50.0, nullspace_stiffness=5.0, nullspace_damping=None,
                  q_nullspace=None, torque_limits=TORQUE_LIMITS_PANDA,
                  torque_rate_limit=TORQUE_RATE_LIMIT_PANDA, coriolis_compensation=True,
+                 gravity_compensation=True,
                  tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6,
                  friction_compensation=0.0, friction_coulomb=0.0, friction_viscous=0.0,
                  friction_torque_eps=0.05, reference_velocity_damping=True,
@@ -562,6 +569,7 @@ class HybridForceImpedanceLaw:
         self.torque_limits = np.broadcast_to(np.asarray(torque_limits, float), (n,)).copy()
         self.torque_rate_limit = float(torque_rate_limit)
         self.coriolis_compensation = bool(coriolis_compensation)
+        self.gravity_compensation = bool(gravity_compensation)
         self.tank = EnergyTank(tank_initial, tank_max, tank_min)
         self.regularization = float(regularization)
         if not 0.0 <= friction_compensation <= 1.0:
@@ -606,6 +614,9 @@ class HybridForceImpedanceLaw:
             self.k[:] = stiffness_matrix(stiffness)
         if tau_init is None:
             self.has_prev = False
+        elif not self.gravity_compensation:
+            self.tau_prev[:] = 0.0
+            self.has_prev = True
         else:
             self.tau_prev[:] = tau_init
             self.has_prev = True
@@ -666,13 +677,16 @@ class HybridForceImpedanceLaw:
             self.n_nonfinite += 1
             self._sanitize_state()
             g = np.asarray(gravity, dtype=float)
-            if g.shape == (self.n,) and np.all(np.isfinite(g)):
+            if not self.gravity_compensation:
+                self._tau_raw[:] = 0.0                 # the arm compensates gravity itself
+            elif g.shape == (self.n,) and np.all(np.isfinite(g)):
                 self._tau_raw[:] = g
             else:
                 self._tau_raw[:] = self.tau_prev if self.has_prev else 0.0
         if not self.has_prev:
             g = np.asarray(gravity, dtype=float)
-            self.tau_prev[:] = g if np.all(np.isfinite(g)) else 0.0
+            self.tau_prev[:] = g if self.gravity_compensation and np.all(np.isfinite(g)) \
+                else 0.0
             self.has_prev = True
         step = self.torque_rate_limit * dt
         _, n_lim = limit_torque(self._tau_raw, self.tau_prev, self.torque_limits, step,
@@ -753,4 +767,8 @@ class HybridForceImpedanceLaw:
             fr *= self.fric_c
             fr += self.fric_v * dq
             tau += fr
-        tau += nonlinear if self.coriolis_compensation else gravity
+        if self.gravity_compensation:
+            tau += nonlinear if self.coriolis_compensation else gravity
+        elif self.coriolis_compensation:
+            tau += nonlinear
+            tau -= gravity

@@ -99,6 +99,9 @@ PARAMS = {
                                'robot_model.TORQUE_LIMITS', kind='double_array'),
     'torque_rate_limit': ParamSpec('joint torque rate limit [Nm/s]', 1.0, 1e5),
     'coriolis_compensation': ParamSpec('tau_comp = C dq + g (true) or g only (false)'),
+    'gravity_compensation': ParamSpec(
+        'add g(q) to the command (true: lfd_sim; false: a Franka through franka_ros2 / '
+        'libfranka, which adds gravity itself; limits then act on the commanded part)'),
     'energy_tank.initial': ParamSpec('energy tank at start [J]', 0.0, 1e3),
     'energy_tank.max': ParamSpec('energy tank cap [J]', 0.0, 1e3),
     'energy_tank.min': ParamSpec('energy tank floor [J]', 0.0, 1e3),
@@ -242,6 +245,7 @@ class ControllerNode(Node):
             q_nullspace=self._home_posture(), torque_limits=limits,
             torque_rate_limit=g('torque_rate_limit'),
             coriolis_compensation=g('coriolis_compensation'),
+            gravity_compensation=g('gravity_compensation'),
             tank_initial=g('energy_tank.initial'), tank_max=g('energy_tank.max'),
             tank_min=g('energy_tank.min'), regularization=g('inertia_regularization'),
             friction_compensation=g('friction_compensation'),

@@ -639,3 +639,38 @@ def test_tracking_a_moving_reference_3x_better_than_thesis_literal(robot):
     assert lit[0] > 3e-3 and lit[1] > 1e-2
     for i in range(4):
         assert trk[i] * 3.0 <= lit[i]
+
+
+def test_without_gravity_compensation_the_command_excludes_exactly_g(robot):
+    """gravity_compensation false (a Franka through libfranka, which adds g itself): the
+    command is the full law minus g(q), the limits act on that command, and a non-finite
+    tick falls back to zero torque."""
+    rng = np.random.default_rng(21)
+    q, x, quat = _state(robot, rng)
+    dq = rng.normal(scale=0.2, size=7)
+    robot.update(q, dq)
+    args = (q, dq, robot.jacobian, robot.mass_matrix, robot.nonlinear, robot.gravity, x,
+            quat, x + [0.02, -0.01, 0.005], quat, np.zeros(6),
+            CL.stiffness_matrix([600.0] * 3 + [15.0] * 3), np.zeros(6), DT)
+    full = make_law(q_nullspace=q, torque_rate_limit=1e9, torque_limits=[1e6] * 7)
+    full.reset(tau_init=robot.gravity)
+    arm = make_law(q_nullspace=q, torque_rate_limit=1e9, torque_limits=[1e6] * 7,
+                   gravity_compensation=False)
+    arm.reset(tau_init=robot.gravity)
+    np.testing.assert_array_equal(arm.tau_prev, 0.0)          # rate limiter starts at 0
+    tau_full, tau_arm = full.compute(*args).copy(), arm.compute(*args).copy()
+    np.testing.assert_allclose(tau_arm, tau_full - robot.gravity, atol=1e-9)
+    assert np.abs(robot.gravity).max() > 10.0                 # the difference is real
+    # the rate limit acts on the command: from rest, one tick moves at most 1 Nm
+    limited = make_law(q_nullspace=q, gravity_compensation=False)
+    limited.reset(tau_init=robot.gravity)
+    big = list(args)
+    big[8] = x + [0.3, 0.0, 0.0]                               # position_d: 30 cm away
+    tau = limited.compute(*big)
+    assert np.abs(tau).max() <= 1000.0 * DT + 1e-12
+    # non-finite input: zero torque (the arm holds itself), not g
+    bad = list(args)
+    bad[2] = np.full((6, 7), np.nan)
+    tau = arm.compute(*bad)
+    assert arm.last.nonfinite
+    np.testing.assert_array_equal(tau, 0.0)

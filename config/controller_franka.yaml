@@ -1,0 +1,10 @@
+# lfd_controller on a real Franka (FR3 / Panda) through franka_ros2's joint effort
+# interface: an overlay for config/controller.yaml (pass both --params-file, this one last).
+controller:
+  ros__parameters:
+    # libfranka adds its own gravity model (arm + the end-effector load set in Desk: enter
+    # the tool's mass, centre of mass and inertia there); the commanded torque, which the
+    # saturation and rate limit act on, then excludes g(q)
+    gravity_compensation: false
+    # the arm compensates its joint friction itself
+    friction_compensation: 0.0
