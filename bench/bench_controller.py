@@ -1,8 +1,14 @@
 """Timing of lfd_controller against lfd_sim in ``realtime`` mode (wall-clock 1 kHz physics).
 
-Two runs on the same machine, one after the other, each with the real ``lfd_sim``
-process (scene empty, realtime) and a setpoint publisher at 100 Hz (desired pose = the
-start pose, constant stiffness), as lfd_playback would send:
+First the machine's own floor, with neither Python nor ROS: ``bench/rt_floor.c`` (a
+1 kHz loop on absolute ``clock_nanosleep`` deadlines, compiled with gcc at run time) and
+the same loop in plain Python (``time.sleep`` to absolute deadlines). A virtual machine
+whose vCPUs the host preempts misses cycles here already; no process on it can do
+better than this floor.
+
+Then two runs, one after the other, each with the real ``lfd_sim`` process (scene empty,
+realtime) and a setpoint publisher at 100 Hz (desired pose = the start pose, constant
+stiffness), as lfd_playback would send:
 
 1. ``baseline``: a minimal responder process (EventsExecutor) that answers every
    /joint_states with the gravity torque of the shared Pinocchio model (no control law):
@@ -114,6 +120,52 @@ while rclpy.ok():
 '''
 
 
+PY_FLOOR = r'''
+import json, sys, time
+import numpy as np
+n = int(float(sys.argv[1]) * 1000)
+t = np.empty(n)
+deadline = time.monotonic_ns()
+for i in range(n):
+    deadline += 1_000_000
+    delay = deadline - time.monotonic_ns()
+    if delay > 0:
+        time.sleep(delay * 1e-9)
+    t[i] = time.perf_counter()
+p = np.diff(t)
+print(json.dumps({'ticks': int(p.size), 'period_mean_ms': 1e3 * p.mean(),
+                  'period_p99_jitter_ms': 1e3 * float(np.percentile(np.abs(p - 1e-3), 99)),
+                  'period_max_ms': 1e3 * p.max(), 'missed': int(np.sum(p > 1.5e-3)),
+                  'missed_fraction': float(np.mean(p > 1.5e-3))}))
+'''
+
+
+def run_floor(seconds, tmp):
+    """{'C': stats or None, 'Python': stats}: the 1 kHz floor of this machine."""
+    out = {}
+    exe = os.path.join(tmp, 'rt_floor')
+    src = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'rt_floor.c')
+    try:
+        subprocess.run(['gcc', '-O2', '-o', exe, src, '-lm'], check=True,
+                       capture_output=True, timeout=60)
+        r = subprocess.run([exe, str(seconds)], check=True, capture_output=True, text=True,
+                           timeout=seconds + 30)
+        out['C'] = json.loads(r.stdout)
+    except (OSError, subprocess.SubprocessError, ValueError) as exc:
+        print(f'  (C floor not measured: {exc})')
+        out['C'] = None
+    r = subprocess.run([sys.executable, '-c', PY_FLOOR, str(seconds)], check=True,
+                       capture_output=True, text=True, timeout=seconds + 30)
+    out['Python'] = json.loads(r.stdout)
+    return out
+
+
+def _fmt_floor(name, s):
+    return (f'{name:16s} period mean {s["period_mean_ms"]:.4f} ms, p99 jitter '
+            f'{s["period_p99_jitter_ms"]:.3f} ms, max {s["period_max_ms"]:.2f} ms, missed '
+            f'{s["missed"]} ({100 * s["missed_fraction"]:.2f} %) ({s["ticks"]} ticks)')
+
+
 def _fmt(name, s):
     return (f'{name:16s} period mean {s["period_mean_ms"]:.4f} ms, p99 jitter '
             f'{s["period_p99_jitter_ms"]:.3f} ms, max {s["period_max_ms"]:.2f} ms, missed '
@@ -182,6 +234,10 @@ def main(argv=None):
         load = (float('nan'),) * 3
     print(f'machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} '
           f'{load[2]:.2f}')
+    floor = run_floor(args.baseline_seconds, tmp)
+    for name, st in floor.items():
+        if st:
+            print(_fmt_floor(f'floor ({name})', st))
     base, sim_base = run_baseline(args.baseline_seconds, tmp)
     print(_fmt('baseline', base))
     ctl, sim_log, sim_ctl = run_controller(args.seconds, tmp)
@@ -206,6 +262,13 @@ def main(argv=None):
           + ', '.join('met' if o else 'NOT met' for o in ok))
     print('controller counters:', {k: ctl[k] for k in ('saturated_ticks', 'nonfinite_ticks',
                                                        'watchdog_trips', 'rejected_pose')})
+    ref = floor.get('C') or floor['Python']
+    print(f'  ratio controller / floor ({"C" if floor.get("C") else "Python"}), missed_fraction: '
+          f'{ctl["missed_fraction"] / max(ref["missed_fraction"], 1e-9):.2f}, '
+          f'period_p99_jitter_ms: {ctl["period_p99_jitter_ms"] / ref["period_p99_jitter_ms"]:.2f}')
+    if ref['missed_fraction'] >= 0.005 or ref['period_p99_jitter_ms'] >= 0.3:
+        print('the machine itself misses the targets (its floor above): they cannot be met '
+              'here by any process (they need a real-time kernel and a core of its own)')
 
 
 if __name__ == '__main__':

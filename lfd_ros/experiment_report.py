@@ -339,9 +339,10 @@ def _verdicts(exp, m):
                    'URDF), (ii) the damper acts on the velocity error and the reference '
                    "acceleration is fed forward (the thesis' (24) damps the absolute velocity, "
                    'which lags a moving reference by D v / K), and (iii) the joint friction '
-                   'is fed forward as the real arm\'s torque loop does. What remains is what '
-                   'the low rotational stiffness (3-15 Nm/rad) leaves against unmodelled '
-                   'friction and the setpoint delay.')
+                   'is fed forward as the real arm\'s torque loop does, and (iv) setpoints are '
+                   'rendered at their stamps (no transport delay in the reference). What '
+                   'remains is what the low rotational stiffness (3-15 Nm/rad) leaves against '
+                   'the unmodelled 10 % of the joint friction.')
     if exp.task == 'drawing':
         for name, res in v.items():
             for d in ('y', 'z', 'f_x'):
