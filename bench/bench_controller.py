@@ -2,7 +2,7 @@
 
 First the machine's own floor, with neither Python nor ROS: ``bench/rt_floor.c`` (a
 1 kHz loop on absolute ``clock_nanosleep`` deadlines, compiled with gcc at run time) and
-the same loop in plain Python (``time.sleep`` to absolute deadlines). A virtual machine
+the same loop in plain Python (:mod:`lfd_ros.timing_floor`). A virtual machine
 whose vCPUs the host preempts misses cycles here already; no process on it can do
 better than this floor.
 
@@ -120,26 +120,6 @@ while rclpy.ok():
 '''
 
 
-PY_FLOOR = r'''
-import json, sys, time
-import numpy as np
-n = int(float(sys.argv[1]) * 1000)
-t = np.empty(n)
-deadline = time.monotonic_ns()
-for i in range(n):
-    deadline += 1_000_000
-    delay = deadline - time.monotonic_ns()
-    if delay > 0:
-        time.sleep(delay * 1e-9)
-    t[i] = time.perf_counter()
-p = np.diff(t)
-print(json.dumps({'ticks': int(p.size), 'period_mean_ms': 1e3 * p.mean(),
-                  'period_p99_jitter_ms': 1e3 * float(np.percentile(np.abs(p - 1e-3), 99)),
-                  'period_max_ms': 1e3 * p.max(), 'missed': int(np.sum(p > 1.5e-3)),
-                  'missed_fraction': float(np.mean(p > 1.5e-3))}))
-'''
-
-
 def run_floor(seconds, tmp):
     """{'C': stats or None, 'Python': stats}: the 1 kHz floor of this machine."""
     out = {}
@@ -154,7 +134,7 @@ def run_floor(seconds, tmp):
     except (OSError, subprocess.SubprocessError, ValueError) as exc:
         print(f'  (C floor not measured: {exc})')
         out['C'] = None
-    r = subprocess.run([sys.executable, '-c', PY_FLOOR, str(seconds)], check=True,
+    r = subprocess.run([sys.executable, '-m', 'lfd_ros.timing_floor', str(seconds)], check=True,
                        capture_output=True, text=True, timeout=seconds + 30)
     out['Python'] = json.loads(r.stdout)
     return out

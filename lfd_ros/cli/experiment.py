@@ -126,6 +126,7 @@ class RobotExperiment:
         self.hold_after = 1.0 if self.quick else 3.0
         self.controller = None
         self.reproductions = {}
+        self.timing_floor = None     # the machine's own 1 kHz loop floor (lfd_ros.timing_floor)
 
     # ------------------------------------------------------------------ helpers
     def _controller_files(self, variant):
@@ -245,10 +246,17 @@ class RobotExperiment:
 
     def _realtime(self, g, client, sim, sim_params, playback, playback_params):
         """The K_var reproduction with lfd_sim on the wall clock (a fresh sim, time from 0)."""
+        import subprocess
         dmp = self.model.dmp
         self._stop_controller()
         sim.stop()
         playback.stop()          # its clock would jump back to 0 with the new sim
+        try:                     # what any 1 kHz loop gets on this machine right now
+            r = subprocess.run([sys.executable, '-m', 'lfd_ros.timing_floor', '3'],
+                               capture_output=True, text=True, timeout=60, check=True)
+            self.timing_floor = json.loads(r.stdout)
+        except (OSError, subprocess.SubprocessError, ValueError):
+            self.timing_floor = None
         q0 = self._ik(dmp.start_position_, dmp.start_quaternion_)
         sim_params = dict(sim_params, mode='realtime', teach_mode=False, initial_q=list(q0))
         client.reset_sim_time()
