@@ -90,6 +90,7 @@ Safety
 import math
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 __all__ = [
     'TORQUE_LIMITS_PANDA', 'TORQUE_RATE_LIMIT_PANDA',
@@ -165,11 +166,22 @@ def task_space_inertia(jacobian, mass_matrix, regularization=1e-6):
     r_inv : ndarray, shape (6, 6)
         ``R^-1``, so that ``Lambda = R^-T R^-1``.
     """
-    minv_jt = np.linalg.solve(mass_matrix, jacobian.T)
+    # LAPACK directly (scipy.linalg.lapack): the same routines numpy.linalg calls, without
+    # its per-call checks (~10 us each, a quarter of the law's time at 1 kHz); M and
+    # J M^-1 J^T are symmetric positive definite, so Cholesky-based solves apply
+    if not (math.isfinite(float(mass_matrix.sum())) and math.isfinite(float(jacobian.sum()))):
+        raise FloatingPointError('non-finite mass matrix or Jacobian')   # LAPACK may not see it
+    _, minv_jt, info = _lapack.dposv(mass_matrix, jacobian.T)
+    if info:
+        raise np.linalg.LinAlgError(f'mass matrix not positive definite (dposv info {info})')
     a = jacobian @ minv_jt
     a.flat[::7] += regularization
-    r = np.linalg.cholesky(a)
-    r_inv = np.linalg.inv(r)
+    r, info = _lapack.dpotrf(a, lower=1, clean=1)
+    if info:
+        raise np.linalg.LinAlgError(f'J M^-1 J^T not positive definite (dpotrf info {info})')
+    r_inv, info = _lapack.dtrtri(r, lower=1)
+    if info:
+        raise np.linalg.LinAlgError(f'singular Cholesky factor (dtrtri info {info})')
     lam = r_inv.T @ r_inv
     return lam, minv_jt, r, r_inv
 
@@ -198,7 +210,9 @@ def critical_damping(stiffness, r, r_inv, zeta=1.0):
     does not depend on which factor L of Lambda is used.
     """
     b = r.T @ stiffness @ r
-    w, u = np.linalg.eigh(b)
+    w, u, info = _lapack.dsyevd(b)          # eigh without numpy.linalg's overhead
+    if info:
+        raise np.linalg.LinAlgError(f'eigen-decomposition failed (dsyevd info {info})')
     np.maximum(w, 0.0, out=w)
     np.sqrt(w, out=w)
     sqrt_b = (u * w) @ u.T
