@@ -372,6 +372,11 @@ class ForcePI:
     feedback terms act only while ``|F_m| >= contact_threshold``; in free space before
     contact the error is the whole desired force, and amplifying or integrating it would
     make the arm hit the surface hard (feed-forward ``F_d`` alone drives the approach).
+    The integral of an axis is also *cleared* when it leaves contact: it holds the bias
+    of the contact it was built in, and a bias that opposed ``F_d`` (the arm pressed
+    harder than asked) would, frozen, cancel the feed-forward push and leave the tool
+    hovering off the surface (seen on the simulated whiteboard: 3 s off the board after a
+    bounce, with the integral at its -5 N limit against F_d = 5 N).
 
     Parameters
     ----------
@@ -406,6 +411,7 @@ class ForcePI:
         self._err *= selection
         np.greater_equal(np.abs(wrench_meas), self.contact_threshold, out=self._gate)
         self._err *= self._gate                 # feedback only on axes in contact
+        self.integral *= self._gate             # out of contact: the bias is gone
         if not freeze:
             self.integral += (self.ki * dt) * self._err
             np.minimum(self.integral, self.integral_limit, out=self.integral)

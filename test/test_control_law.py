@@ -189,6 +189,24 @@ def test_force_pi_antiwindup():
     np.testing.assert_allclose(pi.integral, before)
 
 
+def test_force_pi_contact_gating_and_integral_cleared_on_contact_loss():
+    """The arm presses harder than asked: the integral goes negative, to its clamp. When
+    contact is lost, the push must be the feed-forward F_d again, not F_d - 5 N (= 0)."""
+    pi = CL.ForcePI(kp=1.5, ki=60.0, integral_limit=5.0, contact_threshold=1.0)
+    s = np.array([1.0, 0, 0, 0, 0, 0])
+    fd = np.array([5.0, 0, 0, 0, 0, 0])
+    for _ in range(2000):                       # in contact at 9 N: error -4 N
+        out = pi.update(fd, np.array([9.0, 0, 0, 0, 0, 0]), s, 0.001)
+    np.testing.assert_allclose(pi.integral[0], -5.0)
+    np.testing.assert_allclose(out[0], 5.0 + 1.5 * -4.0 - 5.0)
+    out = pi.update(fd, np.array([0.5, 0, 0, 0, 0, 0]), s, 0.001)    # below 1 N: lost
+    np.testing.assert_allclose(out, fd)                              # F_d alone, no P, no I
+    assert pi.integral[0] == 0.0
+    # back in contact at 4 N: P on the 1 N error, the integral starts from zero
+    out = pi.update(fd, np.array([4.0, 0, 0, 0, 0, 0]), s, 0.001)
+    np.testing.assert_allclose(out[0], 5.0 + 1.5 * 1.0 + 60.0 * 1.0 * 0.001)
+
+
 def test_energy_tank_accounting():
     tank = CL.EnergyTank(initial=0.1, maximum=1.0, minimum=0.0)
     k = np.diag([40.0] * 3 + [3.0] * 3)
