@@ -59,6 +59,10 @@ controller:
     # Set 0 on hardware that does it itself.
     friction_compensation: 0.9
     friction_torque_eps: 0.05        # [Nm]
+    # Coulomb part along the commanded torque ('torque': also breaks away at rest) or along
+    # the joint velocity ('velocity': only what sliding friction opposes; for contact tasks)
+    friction_sign: torque
+    friction_velocity_eps: 0.01      # [rad/s]
     # added to J M^-1 J^T before inverting (bounded Lambda near singularities)
     inertia_regularization: 1.0e-6
     # tracking form of (24) (Ott's Cartesian impedance tracking), impedance axes only:

@@ -7,12 +7,15 @@
 controller:
   ros__parameters:
     task: drawing
-    # no joint friction feed-forward in contact: it follows the commanded torque, and
-    # against a surface that blocks the motion (where real friction does not oppose) it adds
-    # ~2 N to the pressing force; the force loop handles the friction instead (measured in
-    # test_controller_mujoco: feed-forward-only static force 7.0 N instead of 2.5 N, impact
-    # peak 31 N instead of 9.5 N; with feedback both give the desired force)
-    friction_compensation: 0.0
+    # joint friction feed-forward along the joint velocity the *reference* asks for
+    # (J# (I - S) V_d): the default (along the commanded torque) pushes on against the
+    # board, which blocks the motion without friction opposing it (feed-forward static force
+    # 7.0 N instead of 5 N); along the measured velocity it kicks at every break-away
+    # (stick-slip). Measured with the MuJoCo plant (0.25 m stroke, PI on): y/z RMS error
+    # 1.3/0.5 mm, against 5.1/3.4 mm without friction feed-forward, 2.8/1.6 mm along the
+    # torque and 1.5/1.2 mm along the measured velocity
+    friction_compensation: 0.9
+    friction_sign: reference
     # damping along the pressing axis: limits the approach speed to the board
     # (F_d / d = 5 N / 60 Ns/m = 8 cm/s) and so the impact force
     force_damping: [60.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -549,6 +549,15 @@ class HybridForceImpedanceLaw:
         Coulomb friction F_c [Nm] and viscous friction F_v [Nm s/rad] of the joints.
     friction_torque_eps : float
         Torque scale of the smooth sign ``tanh(tau_c / tau_eps)`` [Nm].
+    friction_sign : {'torque', 'velocity', 'reference'}
+        Direction of the Coulomb feed-forward: the commanded torque (helps break away at
+        rest, but pushes on against a surface that blocks the motion), the measured joint
+        velocity ``tanh(dq / friction_velocity_eps)`` (what sliding friction opposes; none
+        at rest, but an abrupt kick at break-away), or the joint velocity the reference
+        asks for, ``J# (I - S) V_d`` (predictive, smooth, none at rest and none along the
+        force-controlled axes).
+    friction_velocity_eps : float
+        Velocity scale of that smooth sign [rad/s].
     reference_velocity_damping : bool
         Damp the twist error ``V_d - J dq`` (True) instead of ``-J dq`` (False, the
         thesis' literal (24)); see the module docstring.
@@ -565,7 +574,8 @@ class HybridForceImpedanceLaw:
                  gravity_compensation=True,
                  tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6,
                  friction_compensation=0.0, friction_coulomb=0.0, friction_viscous=0.0,
-                 friction_torque_eps=0.05, reference_velocity_damping=True,
+                 friction_torque_eps=0.05, friction_sign='torque',
+                 friction_velocity_eps=0.01, reference_velocity_damping=True,
                  acceleration_feedforward=True):
         n = int(n_joints)
         self.reference_velocity_damping = bool(reference_velocity_damping)
@@ -598,6 +608,10 @@ class HybridForceImpedanceLaw:
         self.fric_c = fs * np.broadcast_to(np.asarray(friction_coulomb, float), (n,)).copy()
         self.fric_v = fs * np.broadcast_to(np.asarray(friction_viscous, float), (n,)).copy()
         self.fric_eps = float(friction_torque_eps)
+        if friction_sign not in ('torque', 'velocity', 'reference'):
+            raise ValueError("friction_sign must be 'torque', 'velocity' or 'reference'")
+        self.fric_sign = friction_sign
+        self.fric_velocity_eps = float(friction_velocity_eps)
         self._fric = np.zeros(n)
         # state
         self.tau_prev = np.zeros(n)
@@ -779,10 +793,21 @@ class HybridForceImpedanceLaw:
         t0 -= self.dn * dq_null
         tau += nullspace_torque(t0, jacobian, minv_jt, lam)
         if self.fric_c.any() or self.fric_v.any():
-            # Coulomb part along the torque the controller asks for (tau so far), viscous
-            # part from the joint velocity
+            # Coulomb part along the torque the controller asks for (tau so far), or along
+            # the joint velocity ('velocity'); viscous part from the joint velocity
             fr = self._fric
-            np.divide(tau, self.fric_eps, out=fr)
+            if self.fric_sign == 'velocity':
+                np.divide(dq, self.fric_velocity_eps, out=fr)
+            elif self.fric_sign == 'reference':
+                # joint velocity the reference asks for on the impedance axes, through the
+                # dynamically consistent inverse J# = M^-1 J^T Lambda (zero at rest)
+                if twist_d is None:
+                    fr[:] = 0.0
+                else:
+                    np.dot(minv_jt, lam @ (self.p * twist_d), out=fr)
+                    fr /= self.fric_velocity_eps
+            else:
+                np.divide(tau, self.fric_eps, out=fr)
             np.tanh(fr, out=fr)
             fr *= self.fric_c
             fr += self.fric_v * dq

@@ -112,6 +112,13 @@ PARAMS = {
         0.0, 1.0),
     'friction_torque_eps': ParamSpec('torque scale of the smooth Coulomb sign '
                                      'tanh(tau_c / eps) [Nm]', 1e-4, 10.0),
+    'friction_sign': ParamSpec("direction of the Coulomb feed-forward: 'torque' (the "
+                               "commanded torque), 'velocity' (the joint velocity) or "
+                               "'reference' (the joint velocity of the reference twist)",
+                               choices=('torque', 'velocity', 'reference')),
+    'friction_velocity_eps': ParamSpec('velocity scale of the smooth Coulomb sign '
+                                       'tanh(dq / eps) with friction_sign velocity [rad/s]',
+                                       1e-4, 1.0),
     'reference_velocity_damping': ParamSpec(
         'damp the twist error V_d - J dq of the reference (true, tracking) instead of '
         '-J dq (false, the thesis literal (24))'),
@@ -251,6 +258,8 @@ class ControllerNode(Node):
             friction_compensation=g('friction_compensation'),
             friction_coulomb=rm.JOINT_FRICTION, friction_viscous=rm.JOINT_DAMPING,
             friction_torque_eps=g('friction_torque_eps'),
+            friction_sign=g('friction_sign'),
+            friction_velocity_eps=g('friction_velocity_eps'),
             reference_velocity_damping=g('reference_velocity_damping'),
             acceleration_feedforward=g('acceleration_feedforward'))
         self.timeout = g('watchdog_timeout')

@@ -42,7 +42,8 @@ def friction_ff(scale=None, task_file=None):
     p = controller_params(task_file)
     return dict(friction_compensation=p['friction_compensation'] if scale is None else scale,
                 friction_coulomb=JOINT_FRICTION, friction_viscous=JOINT_DAMPING,
-                friction_torque_eps=p['friction_torque_eps'])
+                friction_torque_eps=p['friction_torque_eps'], friction_sign=p['friction_sign'],
+                friction_velocity_eps=p['friction_velocity_eps'])
 
 
 def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
@@ -62,14 +63,20 @@ def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
     wrench_d = np.array([fd, 0, 0, 0, 0, 0])
     n = int(round(t_end / DT))
     force, pos, ref = np.zeros((n, 6)), np.zeros((n, 3)), np.zeros((n, 3))
+    twist, accel, h = np.zeros(6), np.zeros(6), 1e-4
     for i in range(n):
         q, dq = sim.q.copy(), sim.dq.copy()
         rm.update(q, dq)
+        t = i * DT
         x_d = x0.copy()
-        x_d[1:] += path(i * DT)
+        x_d[1:] += path(t)
+        # the reference twist and acceleration, as lfd_controller derives them from the
+        # setpoints (central differences of the path)
+        twist[1:3] = (path(t + h) - path(t - h)) / (2.0 * h)
+        accel[1:3] = (path(t + h) - 2.0 * path(t) + path(t - h)) / (h * h)
         tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
                           rm.tcp_position, rm.tcp_quaternion, x_d, quat0, wrench_d, k,
-                          sim.wrench.copy(), DT)
+                          sim.wrench.copy(), DT, twist, accel)
         sim.step(tau)
         force[i] = sim.sensor.wrench_true
         pos[i] = rm.tcp_position
