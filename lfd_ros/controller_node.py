@@ -27,8 +27,11 @@ repeatable whatever the load); ``lfd_playback`` stamps its setpoints ``lookahead
 ahead so that the setpoints around "now" have arrived. Unstamped setpoints (stamp 0) and
 stamps more than ``interpolation.stamp_tolerance`` s off the controller clock are placed
 at their arrival time (counted). ``/lfd/stiffness`` has no header: each one is placed at
-its arrival plus the current lead of the pose stream (newest pose stamp minus its
-arrival), i.e. beside the pose it was published with. The reference twist and
+the stamp of the newest pose setpoint (the one published just before it). Pose setpoints
+that arrive after their stamp are counted (``late_setpoints``: the publisher's
+look-ahead is too short for the transport). The F/T wrench of a tick is the newest one
+stamped at least half a period before it (the previous step's in lockstep), so that it
+does not depend on which topic's message arrived first. The reference twist and
 acceleration of the tracking form of (24) (``reference_velocity_damping``,
 ``acceleration_feedforward``) are the derivatives of the rendered pose (the
 acceleration low-pass filtered at ``feedforward_filter_cutoff``), zero while holding.
@@ -54,7 +57,7 @@ from std_msgs.msg import Float64MultiArray, String
 from lfd_ros import qos
 from lfd_ros.control_law import (HybridForceImpedanceLaw, LowPassFilter, selection_matrix,
                                  stiffness_matrix)
-from lfd_ros.setpoints import DROPPED, RESTAMPED, SetpointTrack
+from lfd_ros.setpoints import DROPPED, RESTAMPED, LatestBefore, SetpointTrack
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
                                      pose_from_msg, spin_events, stamp_to_sec,
@@ -272,7 +275,6 @@ class ControllerNode(Node):
         self.ref_k = SetpointTrack((6, 6), **ip)
         self.ref_wrench.reset(np.zeros(6))
         self.ref_k.reset(self.k_default)
-        self.lead = 0.0              # newest pose stamp - its arrival [s] (stiffness stamps)
         self._twist = np.zeros(6)
         self._accel = np.zeros(6)
         self._accel_filter = LowPassFilter(6, g('feedforward_filter_cutoff'))
@@ -288,6 +290,10 @@ class ControllerNode(Node):
         self.q = np.zeros(n)
         self.dq = np.zeros(n)
         self.wrench_meas = np.zeros(6)
+        # the F/T sample of a tick is chosen by stamp (the previous step's in lockstep),
+        # not by which of the two topics' messages happened to arrive first
+        self.ft = LatestBefore(6, min_age=0.5 * self.dt_nominal,
+                               stamp_tolerance=g('interpolation.stamp_tolerance'))
         self._idx = None
         self._names = None
         self._last_warn = {}
@@ -296,7 +302,7 @@ class ControllerNode(Node):
                        'wrench_timeouts': 0, 'saturated_ticks': 0, 'nonfinite_ticks': 0,
                        'tank_scaled_ticks': 0, 'setpoints_pose': 0,
                        'restamped_setpoints': 0, 'dropped_setpoints': 0, 'clock_jumps': 0,
-                       'repeated_states': 0}
+                       'repeated_states': 0, 'late_setpoints': 0}
         self.stats = TickStats(g('stats_capacity'), self.dt_nominal)
         self._t_start_wall = time.monotonic()
         # -- ROS I/O ------------------------------------------------------------------
@@ -398,8 +404,8 @@ class ControllerNode(Node):
         status = self.ref_pos.push(stamp, pos, t)
         self.ref_quat.push(stamp, quat, t)
         self._count_stamp(status)
-        if status != DROPPED:
-            self.lead = max(0.0, self.ref_pos.newest_stamp - t)
+        if status != RESTAMPED and stamp < t:
+            self.counts['late_setpoints'] += 1   # arrived after its time: more lookahead
         self.t_pose = t
         self.counts['setpoints_pose'] += 1
         if not self.pose_active:
@@ -427,8 +433,10 @@ class ControllerNode(Node):
         except ValueError as exc:
             self._reject('rejected_stiffness', exc)
             return
-        # no header: placed beside the pose published with it (arrival + the pose lead)
-        self.ref_k.push(self.t_now + self.lead, k, self.t_now)
+        # no header: placed at the stamp of the newest pose setpoint, the one lfd_playback
+        # published just before it (arrival time before any pose)
+        stamp = self.ref_pos.newest_stamp if self.pose_active else None
+        self.ref_k.push(self.t_now if stamp is None else stamp, k, self.t_now)
 
     def _count_stamp(self, status):
         if status == RESTAMPED:
@@ -438,9 +446,11 @@ class ControllerNode(Node):
 
     def on_ft(self, msg):
         try:
-            self.wrench_meas[:] = wrench_from_msg(msg)
+            w = wrench_from_msg(msg)
         except ValueError as exc:
             self._reject('rejected_ft', exc)
+            return
+        self.ft.push(stamp_to_sec(msg.header.stamp), w)
 
     # -- the 1 kHz tick ---------------------------------------------------------------
     def _read_joints(self, msg):
@@ -503,6 +513,9 @@ class ControllerNode(Node):
             self.ref_wrench.reset(np.zeros(6))
             self.counts['wrench_timeouts'] += 1
         law = self.law
+        wm = self.ft.get(t)
+        if wm is not None:
+            self.wrench_meas[:] = wm
         pos_d, quat_d = self.ref_pos.sample(t), self.ref_quat.sample(t)
         twist_d = accel_d = None
         if self._use_twist:

@@ -36,7 +36,7 @@ import numpy as np
 
 from lfd_ros.control_law import orientation_error
 
-__all__ = ['SetpointTrack', 'ACCEPTED', 'REPLACED', 'RESTAMPED', 'DROPPED']
+__all__ = ['SetpointTrack', 'LatestBefore', 'ACCEPTED', 'REPLACED', 'RESTAMPED', 'DROPPED']
 
 ACCEPTED, REPLACED, RESTAMPED, DROPPED = 'accepted', 'replaced', 'restamped', 'dropped'
 
@@ -259,3 +259,59 @@ class SetpointTrack:
             np.subtract(a1, a0, out=out)
             out *= a
             out += a0
+
+
+class LatestBefore:
+    """The newest of a few stamped samples that is not newer than a given time.
+
+    For a measurement that arrives on its own topic beside the one that drives the loop
+    (the F/T wrench beside ``/joint_states``): which of the two messages of one
+    simulation step arrives first is up to the transport, so "the latest received"
+    differs from run to run. Taking the newest sample stamped at least ``min_age`` before
+    the tick makes the choice a function of the stamps (in a lockstep simulation: always
+    the previous step's sample, one step of delay). Samples whose stamps are more than
+    ``stamp_tolerance`` s from the tick (another clock, or no stamps) fall back to the
+    newest received.
+
+    Parameters
+    ----------
+    dim : int
+    capacity : int
+        Samples kept.
+    min_age : float
+        [s] (half a control period: the sample of the previous step qualifies, the one of
+        the current step does not).
+    stamp_tolerance : float
+        [s].
+    """
+
+    def __init__(self, dim, capacity=8, min_age=0.0005, stamp_tolerance=1.0):
+        self.t = np.full(int(capacity), -np.inf)
+        self.v = np.zeros((int(capacity), int(dim)))
+        self.i = 0                                  # slot of the next sample
+        self.n = 0
+        self.min_age = float(min_age)
+        self.stamp_tolerance = float(stamp_tolerance)
+        self.newest = None                          # slot of the newest sample
+
+    def push(self, stamp, value):
+        i = self.i
+        self.t[i] = stamp
+        self.v[i] = value
+        self.newest = i
+        self.i = (i + 1) % self.t.size
+        self.n = min(self.n + 1, self.t.size)
+
+    def get(self, t):
+        """The sample for a tick at ``t`` [s] (a view), or None before the first one."""
+        if self.newest is None:
+            return None
+        if abs(self.t[self.newest] - t) > self.stamp_tolerance:
+            return self.v[self.newest]
+        limit = t - self.min_age
+        best, best_t = None, -np.inf
+        for j in range(self.n):
+            tj = self.t[j]
+            if best_t < tj <= limit:
+                best, best_t = j, tj
+        return self.v[self.newest if best is None else best]

@@ -4,7 +4,8 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfd_ros import quaternion as Q
-from lfd_ros.setpoints import ACCEPTED, DROPPED, REPLACED, RESTAMPED, SetpointTrack
+from lfd_ros.setpoints import (ACCEPTED, DROPPED, REPLACED, RESTAMPED, LatestBefore,
+                               SetpointTrack)
 
 
 def _wxyz(r):
@@ -147,3 +148,30 @@ def test_bad_construction():
         SetpointTrack((3,), quaternion=True)
     with pytest.raises(ValueError):
         SetpointTrack((3,), capacity=2)
+
+
+def test_latest_before_picks_by_stamp_not_by_arrival():
+    """Steps k = 1..5 at 1 ms: whether the sample of step k arrives before or after the
+    tick of step k, the tick of step k gets the sample of step k - 1."""
+    for current_first in (False, True):
+        lb = LatestBefore(6, capacity=4)
+        assert lb.get(0.001) is None
+        got = []
+        for k in range(1, 6):
+            t = 0.001 * k
+            if current_first:
+                lb.push(t, np.full(6, k))
+                got.append(lb.get(t)[0])
+            else:
+                got.append(lb.get(t)[0] if k > 1 else None)
+                lb.push(t, np.full(6, k))
+        assert got[1:] == [1.0, 2.0, 3.0, 4.0]
+    # samples on another clock (1e9 s vs 0.004 s): the newest received
+    lb = LatestBefore(6)
+    lb.push(1e9, np.ones(6))
+    lb.push(1e9 + 0.001, 2 * np.ones(6))
+    assert lb.get(0.004)[0] == 2.0
+    # only samples newer than the tick: the newest (nothing better)
+    lb = LatestBefore(6)
+    lb.push(0.010, np.ones(6))
+    assert lb.get(0.009)[0] == 1.0
