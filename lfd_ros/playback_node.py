@@ -209,6 +209,12 @@ class Playback(Node):
     def start(self):
         """Load the model, build the stepper, publish setpoint 0; returns a summary line."""
         p = self.p = read_parameters(self, PARAMS)
+        if (self.get_parameter('use_sim_time').value
+                and self.get_clock().now().nanoseconds == 0):
+            # simulated time before the first /clock is 0: starting then would stamp the
+            # motion at t = 0 and replay it all at once when the clock arrives
+            raise ValueError('use_sim_time is set but no /clock received yet (is the '
+                             'simulation running and publishing /clock?)')
         path = os.path.expanduser(p['model_path'])
         model = LfDModel.load(path)
         goal_p = goal_q = None

@@ -299,3 +299,13 @@ def test_bad_input_keeps_node_up(model_path, tmp_path, ros):
     assert stop.success and stop.message.startswith('stopped at t = ')
     assert wait_until(lambda: sp.states() == ['idle', 'running', 'idle'], 5.0), sp.states()
     assert node.alive()
+
+
+def test_no_start_before_the_first_clock(model_path, ros):
+    """use_sim_time without any /clock yet: the node's time is 0, so a start then would
+    stamp the motion at t = 0 and replay it at once when the clock arrives (seen in CI
+    when /franka/ee_pose came before /clock). Refused with a clear message instead."""
+    group, h, _ = ros
+    _start_playback(group, h, model_path, start_from_current=False)
+    resp = h.call('/playback/start')
+    assert not resp.success and 'no /clock received yet' in resp.message, resp.message

@@ -312,9 +312,9 @@ class RobotExperiment:
         client.call('/recorder/start')
         client.setpoints.clear()
         client.states.pop('/lfd/playback/state', None)
-        for _ in range(40):   # a freshly started playback may not have seen a pose yet
+        for _ in range(40):   # a freshly started playback may not have a pose or clock yet
             ok, msg = client.call('/playback/start', check=False)
-            if ok or 'no /franka/ee_pose' not in msg:
+            if ok or not ('no /franka/ee_pose' in msg or 'no /clock' in msg):
                 break
             client.wait_sim_time(0.05, 60)
         if not ok:
