@@ -34,8 +34,10 @@ Tracking a moving reference (Ott's Cartesian impedance tracking)
     lag of about ``K^-1 D V_d`` (with critical damping ``2 sqrt(Lambda/K) V_d``: ~1.4 cm
     at 0.1 m/s and 600 N/m, ~0.06 rad at 0.5 rad/s and 15 Nm/rad). With
     ``reference_velocity_damping`` the damper acts on the twist *error* ``V_d - J dq``,
-    and with ``acceleration_feedforward`` ``Lambda(q) A_d`` is added (the Coriolis part of
-    the task-space feed-forward is ignored), both on the impedance axes (I - S) only. V_d,
+    and with ``acceleration_feedforward`` ``Lambda(q) (I - S) A_d`` is added (the Coriolis
+    part of the task-space feed-forward is ignored): the damping on the impedance axes
+    only, the acceleration of the impedance axes with all six wrench components, so that
+    the inertial coupling in Lambda does not accelerate the force-controlled axes. V_d,
     A_d (twist and its derivative of the rendered reference, base axes: linear velocity
     [m/s], angular velocity [rad/s]) come from :class:`lfd_ros.setpoints.SetpointTrack`.
     With the
@@ -562,7 +564,7 @@ class HybridForceImpedanceLaw:
         Damp the twist error ``V_d - J dq`` (True) instead of ``-J dq`` (False, the
         thesis' literal (24)); see the module docstring.
     acceleration_feedforward : bool
-        Add ``(I - S) Lambda(q) A_d``.
+        Add ``Lambda(q) (I - S) A_d`` (all six components: see :meth:`_compute_raw`).
     """
 
     def __init__(self, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
@@ -769,9 +771,12 @@ class HybridForceImpedanceLaw:
             np.negative(vel, out=verr)
         w += d @ verr
         if accel_d is not None and self.acceleration_feedforward:
-            np.dot(lam, accel_d, out=self._ff)
-            self._ff *= self.p
-            w += self._ff
+            # Lambda (I - S) A_d: the reference acceleration lives on the impedance axes,
+            # but the wrench it takes has all six components; Lambda couples the axes, so
+            # the S-axis part (e.g. Lambda_xy a_y) is what keeps the force axis from being
+            # accelerated by the motion (operational-space decoupling, Khatib 1987)
+            np.multiply(self.p, accel_d, out=self._ff)
+            w += lam @ self._ff
         self.tank.harvest(dt * float(vel @ (d @ vel)))
         # (26): force feedback on S axes (measured wrench low-pass filtered)
         if np.any(self.s):

@@ -692,3 +692,29 @@ def test_without_gravity_compensation_the_command_excludes_exactly_g(robot):
     tau = arm.compute(*bad)
     assert arm.last.nonfinite
     np.testing.assert_array_equal(tau, 0.0)
+
+
+def test_acceleration_feedforward_decouples_the_force_axis(robot):
+    """Operational-space decoupling: at rest, with S = x and F_d = 0, the commanded
+    reference acceleration of the impedance axes is exactly the TCP acceleration the
+    torque produces (ddx = J M^-1 (tau - C dq - g)), and the force axis x is not
+    accelerated by Lambda's coupling (masking the feed-forward wrench instead of the
+    acceleration would leave Lambda_xy a_y out and accelerate x)."""
+    rng = np.random.default_rng(31)
+    q, x, quat = _state(robot, rng)
+    robot.update(q, np.zeros(7))
+    a_d = np.array([0.0, 1.0, 0.5, 0.2, -0.3, 0.1])     # x entry ignored (force axis)
+    law = make_law(q_nullspace=q, torque_rate_limit=1e9, torque_limits=[1e6] * 7,
+                   selection=[1, 0, 0, 0, 0, 0], friction_compensation=0.0)
+    law.reset(tau_init=robot.gravity)
+    tau = law.compute(q, np.zeros(7), robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                      robot.gravity, x, quat, x, quat, np.zeros(6),
+                      CL.stiffness_matrix([600.0] * 3 + [15.0] * 3), np.zeros(6), DT,
+                      np.zeros(6), a_d)
+    ddq = np.linalg.solve(robot.mass_matrix, tau - robot.nonlinear)
+    ddx = robot.jacobian @ ddq
+    np.testing.assert_allclose(ddx, [0.0, *a_d[1:]], atol=1e-4)   # Lambda is regularised
+    # and the coupling is real here: the masked wrench would accelerate x
+    lam = np.linalg.inv(robot.jacobian @ np.linalg.solve(robot.mass_matrix, robot.jacobian.T))
+    masked = lam @ (a_d * [0, 1, 1, 1, 1, 1]) * [0, 1, 1, 1, 1, 1]
+    assert abs((np.linalg.inv(lam) @ masked)[0]) > 0.01
