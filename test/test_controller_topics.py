@@ -66,6 +66,7 @@ class SetpointClient:
         self.t_ref0 = 0.0          # stamp [s] of ref(0)
         self._ref0_ns = 0
         self._absolute = False
+        self.first_stamp = None    # first stamp published for the current reference [s]
         self.lookahead_ns = int(LOOKAHEAD * NS)
         self.burst = False         # publish every other clock tick only (arrival jitter)
         self._ticks = 0
@@ -107,6 +108,7 @@ class SetpointClient:
             self._next_ns = max(t_ns, self._last_ns + GRID_NS)
             self._ref0_ns = 0 if self._absolute else self._next_ns
             self.t_ref0 = self._ref0_ns / NS
+            self.first_stamp = self._next_ns / NS
             self._ref0_ready.set()
         # every grid stamp up to now + lookahead (also the ones of a missed clock tick)
         while self._next_ns <= t_ns + self.lookahead_ns:
@@ -259,14 +261,14 @@ def test_same_stamps_same_motion_whatever_the_arrival():
     every setpoint published as soon as due, one publishing in pairs on every other clock
     tick (5 ms of simulated time later, plus whatever the machine adds), give the same
     motion. The reference starts at the pose the controller holds at t = 0 (Pinocchio
-    forward kinematics of HOME_Q, as in the controller) and moves from t = 1 s. First in
+    forward kinematics of HOME_Q, as in the controller) and moves from t = 2.5 s. First in
     this module: the module's shared rigs, spinning in lockstep, would load the machine."""
     from lfd_ros.robot_model import HOME_Q, RobotModel
     m = RobotModel('none')
     m.update(np.asarray(HOME_Q['empty'], float), np.zeros(7))
     p0, q0 = m.tcp_position.copy(), m.tcp_quaternion.copy()
     move = _tracking_ref(p0, q0, None)
-    t_move, t_end = 1.0, 3.6
+    t_move, t_end = 2.5, 5.1      # the client must be publishing before t_move in both runs
 
     def ref(t):
         return move(t - t_move) if t >= t_move else (p0, q0, None, None)
@@ -279,6 +281,8 @@ def test_same_stamps_same_motion_whatever_the_arrival():
             c = rig.client
             c.burst = burst
             c.drive(ref, absolute=True)
+            assert c.first_stamp < t_move - 0.2, \
+                f'the client started publishing at t = {c.first_stamp:.3f} s, too late'
             c.wait_sim(t_end + 0.1 - c.t_sim)
             t, pos, quat = c.poses_since(t_move)
             c.wait_sim(0.05)
