@@ -58,7 +58,7 @@ controller:
     # so the controller stands in for it. s < 1 keeps the rest of the friction dissipative.
     # Set 0 on hardware that does it itself.
     friction_compensation: 0.9
-    friction_torque_eps: 0.02        # [Nm]
+    friction_torque_eps: 0.05        # [Nm]
     # Coulomb part along the commanded torque ('torque': also breaks away at rest) or along
     # the joint velocity ('velocity': only what sliding friction opposes; for contact tasks)
     friction_sign: torque
