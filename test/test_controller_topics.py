@@ -340,6 +340,7 @@ def test_step_5cm_K600_settles_without_overshoot(empty_rig):
     p0, q0 = c.current_pose()
     c.drive(constant(p0, q0, stiffness=[600.0] * 3 + [15.0] * 3))   # K = 600 at zero error
     c.wait_sim(0.2)
+    assert wait_until(lambda: c.stats is not None, 15.0), 'no /lfd/controller/stats'
     trips0 = c.stats['watchdog_trips']
     over, final, settle = _step_response(c, p0, q0, np.array([0.05, 0.0, 0.0]), 600.0)
     print(f'step +5 cm x at K=600: overshoot {over * 100:.2f} %, final error '
