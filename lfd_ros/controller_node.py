@@ -280,7 +280,8 @@ class ControllerNode(Node):
         self._accel = np.zeros(6)
         self._accel_filter = LowPassFilter(6, g('feedforward_filter_cutoff'))
         self._use_twist = (self.law.reference_velocity_damping
-                           or self.law.acceleration_feedforward)
+                           or self.law.acceleration_feedforward
+                           or self.law.fric_sign == 'reference')
         # -- state --------------------------------------------------------------------
         self.t_now = None            # controller clock [s] (latest joint-state stamp)
         self.t_pose = None           # arrival of the latest pose setpoint
