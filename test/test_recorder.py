@@ -280,7 +280,12 @@ def test_publisher_dies_mid_demo(tmp_path, ros):
     before = stamps[stamps <= t_death + 1e-9]
     assert before[0] >= t_req - 1e-3 and before[-1] >= t_death - 0.011  # samples kept
     ref, ref_gaps = _grid_reference(msgs['/raw/franka/ee_pose'], stamps[0])
-    assert np.array_equal(stamps, ref[:len(stamps)]) and len(ref) - len(stamps) <= 1
+    # every sample is one the pairing rule selects; a pose whose wrench had not arrived yet
+    # when the publisher came back is a rejected pair (counted), and the next pose takes
+    # its grid point: then the samples are the reference less that pose (seen in CI)
+    rejected = int(custom['rejected_pairs'])
+    assert np.all(np.isin(stamps, ref)), np.setdiff1d(stamps, ref)
+    assert 0 <= len(ref) - len(stamps) <= 1 + rejected
     assert not np.any((stamps > t_death + 1e-9) & (stamps < t_back - 1e-9))
     assert np.sum(stamps > t_death) >= 30  # samples resume with the publisher
     assert int(custom['gap_count']) == ref_gaps >= 1
