@@ -34,28 +34,12 @@ import math
 
 import numpy as np
 
+from lfd_ros import quaternion as Q
 from lfd_ros.control_law import orientation_error
 
 __all__ = ['SetpointTrack', 'LatestBefore', 'ACCEPTED', 'REPLACED', 'RESTAMPED', 'DROPPED']
 
 ACCEPTED, REPLACED, RESTAMPED, DROPPED = 'accepted', 'replaced', 'restamped', 'dropped'
-
-
-def _rotate_by(rotvec, q, out):
-    """``exp(rotvec / 2) * q`` (rotate ``q`` by ``rotvec`` [rad] about base axes)."""
-    rx, ry, rz = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
-    th = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if th < 1e-12:
-        out[:] = q
-        return out
-    s = math.sin(0.5 * th) / th
-    w1, x1, y1, z1 = math.cos(0.5 * th), rx * s, ry * s, rz * s
-    w2, x2, y2, z2 = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    out[0] = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
-    out[1] = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
-    out[2] = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
-    out[3] = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
-    return out
 
 
 class SetpointTrack:
@@ -235,7 +219,7 @@ class SetpointTrack:
     def _advance(self, i, seg, h):
         """value = point i moved on by segment ``seg``'s velocity for ``h`` s."""
         if self.quaternion:
-            _rotate_by(self.rate[seg] * h, self.v[i], self.value)
+            self.value[:] = Q.multiply(Q.quat_from_rotvec(self.rate[seg] * h), self.v[i])
         else:
             np.multiply(self.rate[seg], h, out=self.value)
             self.value += self.v[i]

@@ -32,6 +32,18 @@ def ns_to_time(t_ns):
     return Time(sec=int(t_ns // NS), nanosec=int(t_ns % NS))
 
 
+def spin_until_stopped(owner, timeout=0.05):
+    """Spin ``owner.executor`` until ``owner._stop`` is set or its context ends (the body of
+    a test client's spin thread; an exception while stopping ends it quietly)."""
+    while not owner._stop and owner.context.ok():
+        try:
+            owner.executor.spin_once(timeout_sec=timeout)
+        except Exception:  # noqa: BLE001 - shutting down
+            if owner._stop:
+                return
+            raise
+
+
 class RosHarness:
     """A test node on ``domain_id`` with helpers to call services and collect messages."""
 
@@ -48,13 +60,7 @@ class RosHarness:
         self.lock = threading.Lock()
 
     def _spin(self):
-        while not self._stop and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutting down
-                if self._stop:
-                    return
-                raise
+        spin_until_stopped(self)
 
     def call(self, service, srv_type=Trigger, request=None, timeout=10.0):
         """Call ``service`` (waiting for it to appear); returns the response or raises."""

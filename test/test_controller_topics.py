@@ -32,6 +32,8 @@ from lfd_ros.ros_conversions import fill_pose_msg, fill_stamp, fill_wrench_msg, 
     pose_from_msg, stamp_to_sec, wrench_from_msg
 from sim_bridge import scenes
 
+from rclpy_harness import spin_until_stopped
+
 _GROUPS = iter(range(1000))
 NS = 1_000_000_000
 GRID_NS = 5_000_000          # setpoint stamps every 5 ms (200 Hz) of simulated time
@@ -86,13 +88,7 @@ class SetpointClient:
         self._thread.start()
 
     def _spin(self):
-        while not self._stop and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutting down
-                if self._stop:
-                    return
-                raise
+        spin_until_stopped(self)
 
     # -- callbacks ----------------------------------------------------------------------
     def _on_clock(self, msg):

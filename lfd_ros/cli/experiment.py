@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import signal
+import subprocess
 import sys
 import time
 
@@ -246,7 +247,6 @@ class RobotExperiment:
 
     def _realtime(self, g, client, sim, sim_params, playback, playback_params):
         """The K_var reproduction with lfd_sim on the wall clock (a fresh sim, time from 0)."""
-        import subprocess
         dmp = self.model.dmp
         self._stop_controller()
         sim.stop()
