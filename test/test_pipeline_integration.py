@@ -81,10 +81,10 @@ def test_two_demonstrations_learned_and_reproduced_reach_the_goal(tmp_path):
         start = poses[-1][1].pose.position
         assert np.linalg.norm(np.array([start.x, start.y, start.z]) - goal_p) > 0.05
         deadline = time.monotonic() + 30.0
-        while True:             # until the new playback process has the current pose
+        while True:             # until the new playback process has the pose and the clock
             res = h.call('/playback/start', timeout=20.0)
-            if res.success or 'no /franka/ee_pose' not in res.message \
-                    or time.monotonic() > deadline:
+            waiting = 'no /franka/ee_pose' in res.message or 'no /clock' in res.message
+            if res.success or not waiting or time.monotonic() > deadline:
                 break
             time.sleep(0.5)
         assert res.success, res.message + playback.log_text()[-2000:]

@@ -7,6 +7,7 @@ t_start + k / rate) is compared with the CSV row t = k / rate.
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -127,6 +128,18 @@ def _start_playback(group, h, model_path, **params):
     return node
 
 
+def _start_when_ready(h, timeout=15.0):
+    """playback/start, retried while the fresh node has no /clock or pose yet (FakeSim
+    publishes both; which arrives first is up to the transport)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        resp = h.call('/playback/start')
+        waiting = 'no /clock' in resp.message or 'no /franka/ee_pose' in resp.message
+        if resp.success or not waiting or time.monotonic() > deadline:
+            return resp
+        time.sleep(0.05)
+
+
 def _generalised_poses(model):
     """The thesis' generalisation test: start +0.05 m x, +pi/66 about y; goal +0.15 m z,
     -pi/16 about y (SPEC.md)."""
@@ -149,7 +162,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     node = _start_playback(group, h, model_path, goal=_ros_pose(*goal), duration=duration,
                            hold_after=hold, stiffness_mode='K_var', start_from_current=True)
     assert wait_until(lambda: sp.states() == ['idle'], 10.0), sp.states()
-    resp = h.call('/playback/start')
+    resp = _start_when_ready(h)
     assert resp.success, resp.message + node.log_text()
     assert 'start current pose, goal parameter' in resp.message
     assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
@@ -198,7 +211,7 @@ def test_goal_change_is_continuous_and_bad_goals_rejected(model_path, tmp_path, 
     node = _start_playback(group, h, model_path, duration=duration, hold_after=hold,
                            start_from_current=False, goal=[])
     wait_until(lambda: goal_pub.get_subscription_count() > 0, 10.0)
-    resp = h.call('/playback/start')
+    resp = _start_when_ready(h)
     assert resp.success, resp.message
     t_start = sim.now
 
