@@ -59,10 +59,18 @@ controller:
     # Set 0 on hardware that does it itself.
     friction_compensation: 0.9
     friction_torque_eps: 0.05        # [Nm]
-    # Coulomb part along the commanded torque ('torque': also breaks away at rest) or along
-    # the joint velocity ('velocity': only what sliding friction opposes; for contact tasks)
+    # Coulomb part along the commanded torque ('torque': also breaks away at rest), along
+    # the joint velocity ('velocity': only what sliding friction opposes) or along the joint
+    # velocity of the reference ('reference': predictive; the drawing task's choice)
     friction_sign: torque
     friction_velocity_eps: 0.01      # [rad/s]
+    # with 'reference': also along the approach F_d / D_f of a force axis out of contact
+    # (|F_m| below the contact threshold): J^T F_d of a few N is below the joints' Coulomb
+    # friction, which otherwise holds the tool off the surface
+    friction_approach: true
+    # ... up to this approach speed [m/s] (a guarded move: the simulated pen hits the board
+    # at 17 N peak at 2 cm/s, 32 N at F_d / D_f = 8 cm/s)
+    approach_speed: 0.02
     # added to J M^-1 J^T before inverting (bounded Lambda near singularities)
     inertia_regularization: 1.0e-6
     # tracking form of (24) (Ott's Cartesian impedance tracking), impedance axes only:

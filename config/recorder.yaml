@@ -17,8 +17,11 @@ recorder:
     # a pose and a wrench pair only if their stamps differ by at most this [s]
     # (learner.yaml pair_tolerance reads the bag with the same 6 ms)
     max_pair_age: 0.006
-    # recent wrench messages searched for the stamp closest to the pose (1 kHz: 64 ms)
+    # recent wrench messages kept for pairing (1 kHz: 64 ms; at least one sample period)
     wrench_buffer: 64
+    # the wrench of a sample: mean over the sample period centred on the pose stamp
+    # (anti-aliased decimation of the 1 kHz F/T stream), or the closest in stamp
+    wrench_pairing: mean
     # wall time without a valid pose or wrench before warning that its publisher is gone [s]
     stale_timeout: 0.5
     # on stop / SIGINT / SIGTERM: wall time to wait for queued poses stamped before the stop [s]

@@ -560,6 +560,11 @@ class HybridForceImpedanceLaw:
         force-controlled axes).
     friction_velocity_eps : float
         Velocity scale of that smooth sign [rad/s].
+    friction_approach : bool
+        With ``'reference'``: also along the approach of a force axis out of contact
+        (:meth:`_approach_velocity`).
+    approach_speed : float or array-like, shape (6,)
+        Largest approach speed that feed-forward drives [m/s, rad/s].
     reference_velocity_damping : bool
         Damp the twist error ``V_d - J dq`` (True) instead of ``-J dq`` (False, the
         thesis' literal (24)); see the module docstring.
@@ -577,7 +582,8 @@ class HybridForceImpedanceLaw:
                  tank_initial=0.5, tank_max=1.0, tank_min=0.01, regularization=1e-6,
                  friction_compensation=0.0, friction_coulomb=0.0, friction_viscous=0.0,
                  friction_torque_eps=0.05, friction_sign='torque',
-                 friction_velocity_eps=0.01, reference_velocity_damping=True,
+                 friction_velocity_eps=0.01, friction_approach=True,
+                 approach_speed=0.02, reference_velocity_damping=True,
                  acceleration_feedforward=True):
         n = int(n_joints)
         self.reference_velocity_damping = bool(reference_velocity_damping)
@@ -614,6 +620,8 @@ class HybridForceImpedanceLaw:
             raise ValueError("friction_sign must be 'torque', 'velocity' or 'reference'")
         self.fric_sign = friction_sign
         self.fric_velocity_eps = float(friction_velocity_eps)
+        self.fric_approach = bool(friction_approach)
+        self.approach_speed = np.broadcast_to(np.asarray(approach_speed, float), (6,)).copy()
         self._fric = np.zeros(n)
         # state
         self.tau_prev = np.zeros(n)
@@ -628,6 +636,9 @@ class HybridForceImpedanceLaw:
         self._vel = np.zeros(6)
         self._verr = np.zeros(6)
         self._ff = np.zeros(6)
+        self._vref = np.zeros(6)
+        self._free = np.zeros(6)
+        self._vapp = np.zeros(6)
         self._wrench = np.zeros(6)
         self._tau0 = np.zeros(n)
         self._kp = np.zeros((6, 6))
@@ -734,6 +745,36 @@ class HybridForceImpedanceLaw:
         self.tau_prev[:] = self.tau
         return self.tau
 
+    def _approach_velocity(self, wrench_d):
+        """Twist error (6,) [m/s, rad/s] of the approach on force axes out of contact.
+
+        Out of contact a force axis is pushed by ``F_d`` against the damping ``D_f``,
+        towards the surface at ``F_d / D_f`` (``D_f`` floored at 1 Ns/m), here capped at
+        ``approach_speed``; the Coulomb feed-forward of ``friction_sign: reference`` runs
+        along the difference between that speed and the measured one, so it frees the
+        joints while the tool is slower and brakes it when it is faster: a guarded
+        approach at a set speed. Without it the joints' stiction holds the tool where it
+        is -- on the simulated whiteboard a pen 50 um off the board stayed there for 1.1 s
+        while F_d rose from 1 to 5 N, and 5 mm off with F_d = 1 N it never arrived --
+        and without the cap it hits the board at F_d / D_f (8 cm/s: a 32 N impact peak).
+        The weight fades linearly from 1 at zero measured force to 0 at the contact
+        threshold (no step in the torque at contact; in contact the axis does not move).
+        """
+        thr = self.force_pi.contact_threshold
+        free = self._free
+        np.abs(self.force_filter.y, out=free)
+        np.divide(free, thr, out=free, where=thr > 0.0)
+        free[thr <= 0.0] = 1.0                    # no threshold: no contact known, none
+        np.subtract(1.0, free, out=free)
+        np.clip(free, 0.0, 1.0, out=free)
+        free *= self.s
+        v = self._vapp
+        np.divide(wrench_d, np.maximum(self.force_damping, 1.0), out=v)
+        np.clip(v, -self.approach_speed, self.approach_speed, out=v)
+        v -= self._vel                            # the measured twist J dq
+        v *= free
+        return v
+
     def _sanitize_state(self):
         """After a non-finite tick: make sure no NaN survives in the law's memory."""
         self.force_pi.reset()
@@ -804,13 +845,19 @@ class HybridForceImpedanceLaw:
             if self.fric_sign == 'velocity':
                 np.divide(dq, self.fric_velocity_eps, out=fr)
             elif self.fric_sign == 'reference':
-                # joint velocity the reference asks for on the impedance axes, through the
-                # dynamically consistent inverse J# = M^-1 J^T Lambda (zero at rest)
+                # joint velocity the reference asks for, through the dynamically consistent
+                # inverse J# = M^-1 J^T Lambda: on the impedance axes the reference twist
+                # (zero at rest), on a force axis the approach the law drives, see
+                # _approach_velocity
+                v = self._vref
                 if twist_d is None:
-                    fr[:] = 0.0
+                    v[:] = 0.0
                 else:
-                    np.dot(minv_jt, lam @ (self.p * twist_d), out=fr)
-                    fr /= self.fric_velocity_eps
+                    np.multiply(self.p, twist_d, out=v)
+                if self.fric_approach and self.s.any():
+                    v += self._approach_velocity(wrench_d)
+                np.dot(minv_jt, lam @ v, out=fr)
+                fr /= self.fric_velocity_eps
             else:
                 np.divide(tau, self.fric_eps, out=fr)
             np.tanh(fr, out=fr)

@@ -35,9 +35,15 @@ does not depend on which topic's message arrived first. The reference twist and
 acceleration of the tracking form of (24) (``reference_velocity_damping``,
 ``acceleration_feedforward``) are the derivatives of the rendered pose (the
 acceleration low-pass filtered at ``feedforward_filter_cutoff``), zero while holding.
-If no pose setpoint *arrives* for ``watchdog_timeout`` s, the controller latches the
-*measured* pose at that moment and holds it with zero desired wrench (the S axes then
-fall back to impedance control) until setpoints resume. A clock that jumps back (a
+If the clock passes the newest pose setpoint -- its stamp, or its arrival if that is
+later -- by more than ``watchdog_timeout`` s, the controller latches the *measured* pose
+at that moment and holds it with zero desired wrench (on the force-controlled axes the
+arm then exerts no force: damping only) until setpoints resume; likewise the desired
+wrench drops to zero when its stream runs out. Keyed on the stamps, a publisher stall
+shorter than its look-ahead plus the timeout is bridged (``lfd_playback`` re-sends what
+it missed when it catches up): on the 2-core CI machine the playback node of a lockstep
+run stalled for up to 120 ms of simulated time, and an arrival-based 100 ms watchdog
+then let go of the pen on the whiteboard four times in one reproduction. A clock that jumps back (a
 simulation reset) drops all setpoints and holds the measured pose. Malformed setpoints
 are logged, counted and dropped; they never reach the law.
 """
@@ -122,6 +128,11 @@ PARAMS = {
     'friction_velocity_eps': ParamSpec('velocity scale of the smooth Coulomb sign '
                                        'tanh(dq / eps) with friction_sign velocity [rad/s]',
                                        1e-4, 1.0),
+    'friction_approach': ParamSpec("with friction_sign 'reference': also along the approach "
+                                   'F_d / D_f of a force axis out of contact (frees the '
+                                   'joints\' stiction before the tool touches)'),
+    'approach_speed': ParamSpec('largest approach speed that feed-forward drives [m/s]',
+                                1e-4, 1.0),
     'reference_velocity_damping': ParamSpec(
         'damp the twist error V_d - J dq of the reference (true, tracking) instead of '
         '-J dq (false, the thesis literal (24))'),
@@ -130,7 +141,8 @@ PARAMS = {
     'feedforward_filter_cutoff': ParamSpec(
         'low-pass cut-off of the reference acceleration estimate [Hz] (0 = none)',
         0.0, 1000.0),
-    'watchdog_timeout': ParamSpec('pose setpoints older than this -> hold the measured pose [s]',
+    'watchdog_timeout': ParamSpec('time past the newest pose setpoint (stamp, or arrival if '
+                                  'later) before holding the measured pose [s]',
                                   0.005, 10.0),
     'interpolation.max_extrapolation': ParamSpec(
         'longest extrapolation of the setpoints past the newest stamp [s] (then held)',
@@ -263,6 +275,8 @@ class ControllerNode(Node):
             friction_torque_eps=g('friction_torque_eps'),
             friction_sign=g('friction_sign'),
             friction_velocity_eps=g('friction_velocity_eps'),
+            friction_approach=g('friction_approach'),
+            approach_speed=g('approach_speed'),
             reference_velocity_damping=g('reference_velocity_damping'),
             acceleration_feedforward=g('acceleration_feedforward'))
         self.timeout = g('watchdog_timeout')
@@ -284,8 +298,8 @@ class ControllerNode(Node):
                            or self.law.fric_sign == 'reference')
         # -- state --------------------------------------------------------------------
         self.t_now = None            # controller clock [s] (latest joint-state stamp)
-        self.t_pose = None           # arrival of the latest pose setpoint
-        self.t_wrench = None
+        self.t_pose = None           # the pose reference is known until then (newest stamp
+        self.t_wrench = None         # or arrival, if later); the same for the wrench
         self.pose_active = False
         self.wrench_active = False
         self.started = False
@@ -408,7 +422,7 @@ class ControllerNode(Node):
         self._count_stamp(status)
         if status != RESTAMPED and stamp < t:
             self.counts['late_setpoints'] += 1   # arrived after its time: more lookahead
-        self.t_pose = t
+        self.t_pose = max(t, self.ref_pos.newest_stamp)   # the reference is known until then
         self.counts['setpoints_pose'] += 1
         if not self.pose_active:
             self.pose_active = True
@@ -424,7 +438,7 @@ class ControllerNode(Node):
             self._reject('rejected_wrench', exc)
             return
         self._count_stamp(self.ref_wrench.push(stamp_to_sec(msg.header.stamp), w, self.t_now))
-        self.t_wrench = self.t_now
+        self.t_wrench = max(self.t_now, self.ref_wrench.newest_stamp)
         self.wrench_active = True
 
     def on_stiffness(self, msg):
@@ -508,8 +522,8 @@ class ControllerNode(Node):
                                    'holding the measured pose')
         # watchdog
         if self.pose_active and t - self.t_pose > self.timeout:
-            self._hold(m, f'setpoints stale for {t - self.t_pose:.3f} s > {self.timeout} s '
-                          f'at t = {t:.3f} s')
+            self._hold(m, f'setpoints stale: t = {t:.3f} s is {t - self.t_pose:.3f} s past the '
+                          f'newest one (> {self.timeout} s)')
         if self.wrench_active and t - self.t_wrench > self.timeout:
             self.wrench_active = False
             self.ref_wrench.reset(np.zeros(6))

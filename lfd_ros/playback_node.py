@@ -28,9 +28,12 @@ time, ``tau / (4 (N - 1))`` (at most 2 ms), which keeps it within ~1e-8 of the a
 RK45 rollout also for short durations (the kernels, and so the forcing term, get
 narrower in time as tau shrinks; one kernel spacing per substep left ~1e-6 at tau = 1 s).
 
-When the node clock has advanced by more than one period (a late tick), the stepper
-catches up by as many fixed steps and only the newest setpoint is published, so the
-reproduction stays on the clock. After ``t = tau`` the DMP keeps being
+When the node clock has advanced by more than one period (a late tick: the node did not
+get the CPU), the stepper catches up by as many fixed steps and publishes each setpoint
+it passed whose stamp is not yet behind the clock (at most ``lookahead`` s + one period
+of them), so the reproduction stays on the clock and the controller, which renders by
+stamp, gets the reference a stall interrupted as if it had not happened (with a stall
+shorter than the look-ahead, before it needed it). After ``t = tau`` the DMP keeps being
 integrated for ``hold_after`` s (it converges to the goal; wrench and sigma stay at their
 ``t = tau`` values), then the last setpoint stays the final one and the state is ``done``.
 
@@ -270,11 +273,13 @@ class Playback(Node):
             self.get_logger().warning(
                 f'late by {k_target - run.k - 1} setpoint(s): catching up',
                 throttle_duration_sec=1.0)
-        out = None
+        # setpoints stamped before the clock minus one period are of no use any more
+        k_useful = k_target - run.lookahead_ns * run.rate / _NS - 1.0
         while run.k < k_target:
             out = run.stepper.step(run.dt)
             run.k += 1
-        self._publish(out)
+            if run.k >= k_useful or run.k == k_target:
+                self._publish(out)
         if run.k >= run.k_end:
             self.get_logger().info(f'done: t = {run.k / run.rate:.3f} s, {run.late} late '
                                    'tick(s)')

@@ -148,6 +148,56 @@ def test_impact_and_saturation_bounded(runs):
     assert r['law'].n_nonfinite == 0
 
 
+def run_approach(gap, fd, approach, t_end=2.0):
+    """Pen ``gap`` [m] in front of the board, F_d = ``fd`` [N] along +x from t = 0, the
+    drawing configuration (PI on, friction_sign 'reference'), ``approach`` = friction_approach. Returns F_x (n,)
+    [N]."""
+    sim = Simulation('whiteboard', ft_noise=(0.03, 0.0015), seed=3)
+    rm = RobotModel('pen')
+    rm.update(HOME_Q['whiteboard'], np.zeros(7))
+    q0 = rm.inverse_kinematics(np.array([scenes.BOARD_X - gap, -0.15, 0.55]),
+                               rm.tcp_quaternion.copy(), q_init=HOME_Q['whiteboard'])
+    sim.reset(q0)
+    law = CL.HybridForceImpedanceLaw(selection=[1, 0, 0, 0, 0, 0],
+                                     stiffness=[600.0] * 3 + [15.0] * 3,
+                                     nullspace_stiffness=10.0, nullspace_damping=2.0,
+                                     q_nullspace=q0, **drawing_gains(),
+                                     **friction_ff(task_file='controller_drawing.yaml'),
+                                     friction_approach=approach)
+    rm.update(sim.q.copy(), sim.dq.copy())
+    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
+    law.reset(tau_init=rm.gravity)
+    k = CL.stiffness_matrix([600.0] * 3 + [15.0] * 3)
+    wrench_d = np.array([fd, 0, 0, 0, 0, 0])
+    n = int(round(t_end / DT))
+    force = np.zeros(n)
+    for i in range(n):
+        q, dq = sim.q.copy(), sim.dq.copy()
+        rm.update(q, dq)
+        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
+                          rm.tcp_position, rm.tcp_quaternion, x0, quat0, wrench_d, k,
+                          sim.wrench.copy(), DT, np.zeros(6), np.zeros(6))
+        sim.step(tau)
+        force[i] = sim.sensor.wrench_true[0]
+    return force
+
+
+def test_a_small_desired_force_reaches_the_board_through_joint_stiction():
+    """Pen 5 mm off the board, F_d = 1 N: J^T F_d is below the joints' Coulomb friction, so
+    without the approach feed-forward (friction_approach false) stiction holds the pen in
+    the air; with it (the default) the pen reaches the board and presses with 1 N (the
+    PI feedback acts from its 1 N contact threshold on)."""
+    stuck = run_approach(0.005, 1.0, approach=False)
+    free = run_approach(0.005, 1.0, approach=True)
+    t_contact = np.argmax(free > 0.8) * DT
+    print(f'5 mm gap, F_d 1 N: without approach ff max F_x {stuck.max():.3f} N; with it '
+          f'0.8 N at {t_contact:.3f} s, F_x over 1-2 s {free[1000:].mean():.3f} '
+          f'+- {free[1000:].std():.3f} N, impact peak {free.max():.2f} N')
+    assert stuck.max() < 0.1
+    assert free.max() > 0.8 and t_contact < 1.0
+    assert abs(free[1000:].mean() - 1.0) < 0.1
+
+
 def run_empty(k, t_end, step=np.zeros(3), push=np.zeros(3), friction_scale=None):
     """Empty scene, stiffness k: desired pose = start + ``step``, while a constant force
     ``push`` [N] acts on the tool (MuJoCo xfrc_applied on the tool body: a physical push

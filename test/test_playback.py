@@ -172,8 +172,9 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
                        start=_ros_pose(*start), goal=_ros_pose(*goal), duration=duration,
                        t_end=duration + hold)
     assert ks[0] == 0 and ks[-1] == round((duration + hold) * RATE) == len(csv) - 1
-    # a late tick (loaded machine) skips setpoints to stay on the clock, never adds one
-    assert len(ks) >= 0.8 * len(csv) and np.all(np.diff(ks) > 0)
+    # a late tick (loaded machine) re-sends the setpoints it passed that are still ahead of
+    # the clock (lookahead 0.15 s: all of them for a stall shorter than that), never one twice
+    assert len(ks) >= 0.95 * len(csv) and np.all(np.diff(ks) > 0)
     np.testing.assert_allclose(csv[ks, 0], ks / RATE, atol=1e-9)
     err = np.abs(got - csv[ks, 1:20])
     print(f'\nplayback vs lfd-rollout CSV: {len(ks)} of {len(csv)} setpoints, max |diff| '

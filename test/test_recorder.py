@@ -65,11 +65,22 @@ def _grid_reference(raw_pose_msgs, g0, rate=RATE):
     return t[chosen] / NS, int(np.sum(jumps > 1))
 
 
-def _check_samples(msgs_pose, msgs_wrench, sim, max_pair_age=0.006):
-    """Each paired sample equals what FakeSim published at its stamp; returns stamps [s]."""
+def _check_samples(msgs, sim, max_pair_age=0.006):
+    """Each paired sample equals what FakeSim published at its stamp; returns stamps [s].
+
+    The pose is the one published with the sample's stamp; the wrench is the mean of the
+    wrenches the recorder received (its raw topic) stamped in the sample period centred on
+    the pose stamp (the default ``wrench_pairing: mean``), recomputed here from the raw
+    messages.
+    """
+    msgs_pose, msgs_wrench = msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench']
+    raw_w = msgs['/raw/ft_sensor/wrench']
+    t_raw = np.array([_stamp_ns(m) for _, m in raw_w])
+    fx_raw = np.array([m.wrench.force.x for _, m in raw_w])
     stamps = np.array([_stamp_ns(m) for _, m in msgs_pose])
     assert len(msgs_wrench) == len(msgs_pose)
     assert np.array_equal(stamps, [_stamp_ns(m) for _, m in msgs_wrench])
+    half = NS // (2 * int(RATE))
     dts = []
     for (_, pm), (_, wm) in zip(msgs_pose, msgs_wrench):
         t = (_stamp_ns(pm) - sim.t0_ns) / NS
@@ -77,12 +88,17 @@ def _check_samples(msgs_pose, msgs_wrench, sim, max_pair_age=0.006):
         p, o = pm.pose.position, pm.pose.orientation
         np.testing.assert_allclose([p.x, p.y, p.z], pos, atol=1e-12)
         np.testing.assert_allclose([o.w, o.x, o.y, o.z], quat, atol=1e-12)
-        # the paired wrench is one FakeSim published, within max_pair_age of the pose
+        # FakeSim's wrench carries its own stamp [s] in force.x: the mean over the window
+        win = (t_raw >= _stamp_ns(pm) - half) & (t_raw < _stamp_ns(pm) + half)
+        assert win.sum() >= 1
+        np.testing.assert_allclose(wm.wrench.force.x, fx_raw[win].mean(), rtol=0, atol=1e-9)
         dts.append(wm.wrench.force.x - t)
-        assert (wm.wrench.force.y, wm.wrench.torque.z) == (1.0, 0.3)
+        np.testing.assert_allclose([wm.wrench.force.y, wm.wrench.torque.z], [1.0, 0.3],
+                                   rtol=0, atol=1e-12)
     dts = np.array(dts)
     assert np.all(np.abs(dts) <= max_pair_age + 1e-9), np.abs(dts).max()
-    # FakeSim stamps wrenches 0.4 ms after the pose: the closest one, unless it was late
+    # FakeSim stamps wrenches 0.4 ms after the pose at 1 kHz: ten in each 10 ms window,
+    # their mean 0.1 ms before the pose (unless some were late or lost)
     assert np.median(np.abs(dts)) <= 0.6e-3 + 1e-9
     return stamps / NS
 
@@ -138,6 +154,55 @@ def test_pair_sampler_against_brute_force():
         assert smp.missed == int(np.sum(jumps - 1))
 
 
+def test_pair_sampler_mean_pairing_against_brute_force():
+    """wrench_pairing 'mean': the mean over [t - T/2, t + T/2) of the wrenches, else the
+    closest within max_pair_age, vs numpy on random stamps and arrival orders."""
+    rng = np.random.default_rng(11)
+    ms = 1_000_000
+    n_fallback = 0
+    for trial in range(20):
+        n = 600
+        t_pose = 10**9 + np.cumsum(rng.integers(1 * ms, 3 * ms, n))   # jittery ~500 Hz
+        t_wr = 10**9 + np.cumsum(rng.integers(0, 2 * ms, 2 * n))      # jittery ~1 kHz
+        t_wr = t_wr[rng.random(2 * n) > 0.05]
+        if trial % 4 == 0:   # the wrench stream thins out to ~100 Hz for a while
+            mid = (t_wr > t_pose[200]) & (t_wr < t_pose[320])
+            t_wr = t_wr[~mid | (rng.random(len(t_wr)) < 0.1)]
+        val = rng.normal(size=len(t_wr))
+        events = [(t, 'p', i) for i, t in enumerate(t_pose)] + \
+                 [(t, 'w', i) for i, t in enumerate(t_wr)]
+        lat = {'p': rng.integers(0, 2 * ms), 'w': rng.integers(0, 2 * ms)}
+        events.sort(key=lambda e: (e[0] + lat[e[1]], e[1]))
+        smp = PairSampler(rate=100.0, max_pair_age=0.006, wrench_buffer=10**6,
+                          pairing='mean')
+        out = []
+        for t, kind, i in events:
+            if kind == 'p':
+                out += smp.add_pose(t, np.array([i, 0, 0.0]), np.array([1.0, 0, 0, 0]))
+            else:
+                out += smp.add_wrench(t, np.array([val[i], t, 0, 0, 0, 0.0]))
+        out += smp.flush()
+        grid = t_pose[0] + np.arange(0, t_pose[-1] - t_pose[0] + 1, 10 * ms)
+        chosen = np.unique(np.searchsorted(t_pose, grid, side='left'))
+        ref_idx, ref_w = [], []
+        for c in chosen:
+            tp = t_pose[c]
+            win = (t_wr >= tp - 5 * ms) & (t_wr < tp + 5 * ms)
+            if win.any():
+                ref_idx.append(c)
+                ref_w.append(val[win].mean())
+                continue
+            d = np.abs(t_wr - tp)
+            if d.min() <= 6 * ms:
+                n_fallback += 1
+                ref_idx.append(c)
+                ref_w.append(val[np.argmin(d)])
+        assert [int(s[1][0]) for s in out] == ref_idx
+        np.testing.assert_allclose([s[3][0] for s in out], ref_w, rtol=0, atol=1e-12)
+        assert smp.rejected == len(chosen) - len(ref_idx)
+    assert n_fallback > 0    # the thinned stretches exercised the fallback
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     group, h, sims = ros
@@ -162,7 +227,7 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     assert rc == 0, rec.log_text()
     bag = tmp_path / 'watering' / 'demo_001'
     msgs, custom = _read_bag(str(bag))
-    stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+    stamps = _check_samples(msgs, sim)
     n = len(stamps)
     # duration x rate within 1 %, the duration known to the test up to the time its start
     # request took (t_a - t_req, the recorder starts somewhere in between)
@@ -231,7 +296,7 @@ def test_stop_service_indices_and_malformed_input(tmp_path, ros):
     assert size0 == sorted((f, os.path.getsize(os.path.join(bag0, f))) for f in os.listdir(bag0))
     for i, bag in enumerate((bag0, str(tmp_path / 'watering' / 'demo_001'))):
         msgs, custom = _read_bag(bag)
-        stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+        stamps = _check_samples(msgs, sim)
         assert not set((stamps * NS).round().astype(int)) & set(sim.nan_stamps)
         ref, _ = _grid_reference(msgs['/raw/franka/ee_pose'], stamps[0])
         assert np.array_equal(stamps, ref[:len(stamps)]) and len(ref) - len(stamps) <= 1
@@ -275,7 +340,7 @@ def test_publisher_dies_mid_demo(tmp_path, ros):
     log = rec.log_text()
     sim.stop()
     msgs, custom = _read_bag(str(tmp_path / 'watering' / 'demo_000'))
-    stamps = _check_samples(msgs['/franka/ee_pose'], msgs['/ft_sensor/wrench'], sim)
+    stamps = _check_samples(msgs, sim)
     assert np.all(np.diff(stamps) > 0)  # no stale duplicate while the publisher was gone
     before = stamps[stamps <= t_death + 1e-9]
     assert before[0] >= t_req - 1e-3 and before[-1] >= t_death - 0.011  # samples kept

@@ -325,13 +325,18 @@ class RobotExperiment:
         client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold))
         msg = client.call('/recorder/stop', timeout=60)
         bag_dir = os.path.join(self.out, 'bags', f'repro_{name}')
-        bag = sorted(os.path.join(bag_dir, d) for d in os.listdir(bag_dir))[-1]
+        bag = sorted(os.path.join(bag_dir, d) for d in os.listdir(bag_dir)
+                     if os.path.isdir(os.path.join(bag_dir, d)))[-1]
         self._stop_controller()
         stats = None
         if os.path.exists(stats_path):
             with open(stats_path, encoding='utf-8') as f:
                 stats = json.load(f)
         t, pos, quat, wrench = client.setpoints.arrays()
+        # the setpoints as the controller got them, beside the recorded bag: the metrics can
+        # be recomputed from the two without re-running anything
+        np.savez_compressed(f'{bag}_setpoints.npz', t_s=t, position_m=pos,
+                            quaternion_wxyz=quat, wrench_n_nm=wrench)
         actual = read_demonstration(bag)
         self.progress.note(f'{name}: {len(t)} setpoints, {len(actual)} recorded samples '
                            f'({msg.splitlines()[0][:80]})')
