@@ -48,13 +48,10 @@ simulation reset) drops all setpoints and holds the measured pose. Malformed set
 are logged, counted and dropped; they never reach the law.
 """
 import json
-import signal
 import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
@@ -66,7 +63,7 @@ from lfd_ros.control_law import (HybridForceImpedanceLaw, LowPassFilter, selecti
 from lfd_ros.setpoints import DROPPED, RESTAMPED, LatestBefore, SetpointTrack
 from lfd_ros.params import default_params
 from lfd_ros.ros_conversions import (ParamSpec, declare_parameters, float_array_from_msg,
-                                     pose_from_msg, spin_events, stamp_to_sec,
+                                     pose_from_msg, run_events_node, stamp_to_sec,
                                      wrench_from_msg)
 
 __all__ = ['ControllerNode', 'TickStats', 'main', 'PARAMS', 'RUNTIME_PARAMS']
@@ -617,28 +614,8 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    from rclpy.signals import SignalHandlerOptions
-    # Own SIGINT/SIGTERM handling: a KeyboardInterrupt raised inside the EventsExecutor's
-    # C++ dispatch aborts the process (pybind11 terminate) before the final statistics
-    # are written. The handler only sets a flag; the loop below checks it every 0.1 s.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.append(signum))
-    node = None
-    try:
-        node = ControllerNode()
-        spin_events(node, should_stop=lambda: bool(stop))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.report(final=True)
-            except Exception as exc:  # noqa: BLE001 - never lose the shutdown
-                print(f'controller: final report failed: {exc}')
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_events_node(ControllerNode, 'controller', args,
+                    on_exit=lambda node: node.report(final=True))
 
 
 if __name__ == '__main__':

@@ -14,6 +14,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -87,7 +88,6 @@ class ExperimentClient:
         self.executor.add_node(self.node)
         self.states = {}
         self.setpoints = SetpointLog()
-        self._latest_pose = None
         self._clients = {}
         self._param_clients = {}
         self._sim_time = None
@@ -100,7 +100,9 @@ class ExperimentClient:
                               qos.SETPOINT)
         n.create_subscription(WrenchStamped, '/lfd/desired_wrench', self.setpoints.add_wrench,
                               qos.SETPOINT)
-        n.create_subscription(PoseStamped, '/franka/ee_pose', self._on_pose, qos.STATE)
+        # simulated time from /clock (the experiment runs it at 200 Hz), not from the 1 kHz
+        # /franka/ee_pose: on 2 cores this process then takes ~5 % instead of ~45 % of one
+        n.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -115,19 +117,13 @@ class ExperimentClient:
             self.states[key] = msg.data
         return cb
 
-    def _on_pose(self, msg):
-        self._latest_pose = msg
-        self._sim_time = stamp_to_sec(msg.header.stamp)
+    def _on_clock(self, msg):
+        self._sim_time = stamp_to_sec(msg.clock)
 
     # ------------------------------------------------------------------ queries
     def sim_time(self):
-        """Stamp of the latest /franka/ee_pose [s] (simulated time), or None."""
+        """The latest /clock [s] (simulated time), or None."""
         return self._sim_time
-
-    def current_pose(self):
-        """(position, quaternion wxyz) of the latest /franka/ee_pose, or None."""
-        msg = self._latest_pose
-        return None if msg is None else pose_from_msg(msg)
 
     def wait_for(self, predicate, timeout, what):
         """Poll ``predicate()`` every 50 ms; OrchestrationError naming ``what`` on timeout."""
@@ -145,14 +141,13 @@ class ExperimentClient:
                              timeout, f'{key} in {values} (last: {self.states.get(key)!r})')
 
     def reset_sim_time(self):
-        """Forget the last pose (a new simulation starts its time from 0)."""
+        """Forget the last /clock (a new simulation starts its time from 0)."""
         self._sim_time = None
-        self._latest_pose = None
 
     def wait_for_sim(self, timeout):
-        """Wait for the first /franka/ee_pose (its stamp may be 0 in lockstep)."""
+        """Wait for the first /clock (it may be 0 in lockstep)."""
         self.wait_for(lambda: self._sim_time is not None, timeout,
-                      'lfd_sim to publish /franka/ee_pose')
+                      'lfd_sim to publish /clock')
 
     def wait_sim_time(self, dt, timeout):
         """Wait until simulated time advanced by ``dt`` [s]."""

@@ -53,9 +53,7 @@ import os
 import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Float64MultiArray, String
@@ -64,9 +62,9 @@ from std_srvs.srv import Trigger
 from lfd_ros import qos
 from lfd_ros.model import STIFFNESS_MODES, LfDModel, ModelError
 from lfd_ros.params import default_params
-from lfd_ros.ros_conversions import (ParamSpec, create_node_or_exit, declare_parameters,
+from lfd_ros.ros_conversions import (ParamSpec, declare_parameters,
                                      fill_pose_msg, fill_wrench_msg, pose_from_msg,
-                                     pose_from_ros_list, read_parameters)
+                                     pose_from_ros_list, read_parameters, run_events_node)
 
 __all__ = ['Playback', 'main', 'PARAMS', 'STATES']
 
@@ -334,17 +332,9 @@ class _Run:
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = create_node_or_exit(Playback, NODE)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # the EventsExecutor: /clock and /franka/ee_pose arrive at up to 1 kHz, and on a busy
+    # machine the default executor's per-message cost made the 100 Hz timer late
+    run_events_node(Playback, NODE, args)
 
 
 if __name__ == '__main__':

@@ -260,3 +260,37 @@ def spin_events(node, should_stop=None, period=0.1):
             executor.spin_once(timeout_sec=period)
     finally:
         executor.shutdown()
+
+
+def run_events_node(factory, name, args=None, on_exit=None):
+    """Main of a node spun on the EventsExecutor: init, ``factory()`` (as
+    :func:`create_node_or_exit`), spin until SIGINT/SIGTERM, ``on_exit(node)``, shut down.
+
+    Own SIGINT/SIGTERM handling: a KeyboardInterrupt raised inside the EventsExecutor's C++
+    dispatch aborts the process (pybind11 terminate) before anything in ``finally`` runs.
+    The handlers only set a flag; the spin loop checks it every 0.1 s.
+    """
+    import signal
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    node = None
+    try:
+        node = create_node_or_exit(factory, name)
+        spin_events(node, should_stop=lambda: bool(stop))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                try:
+                    on_exit(node)
+                except Exception as exc:  # noqa: BLE001 - never lose the shutdown
+                    print(f'{name}: on exit: {exc}')
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -9,7 +9,6 @@ import pytest
 from lfd_ros import quaternion as Q
 from lfd_ros.bag_io import read_demonstrations, write_demonstration
 from lfd_ros.cli import learn as learn_cli
-from lfd_ros.cli import rollout as rollout_cli
 from lfd_ros.model import CSV_COLUMNS, LfDModel
 from lfd_ros.synthetic import watering_demonstrations
 

@@ -11,7 +11,6 @@ import re
 import time
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.srv import GetParameters
 from std_msgs.msg import String

@@ -184,8 +184,11 @@ class RobotExperiment:
     def _protocol(self, g, client):
         from lfd_ros.experiment_client import OrchestrationError
         p = self.progress
+        # /clock at 200 Hz instead of 1 kHz: the playback node's 100 Hz timer and this
+        # client's waits need no more, and every /clock message costs the Python nodes
+        # that listen to it CPU the 2-core machine's lockstep pair then lacks
         sim_params = {'scene': self.scene, 'mode': 'lockstep', 'teach_mode': True,
-                      'publish_clock': True, 'seed': self.args.seed}
+                      'publish_clock': True, 'clock_rate': 200.0, 'seed': self.args.seed}
         p.phase('start', f'lfd_sim ({self.scene}, lockstep), lfd_recorder on ROS_DOMAIN_ID '
                          f'{g.domain_id}; logs in {g.log_dir}')
         sim = g.start('lfd_sim', params=sim_params)
