@@ -358,8 +358,22 @@ def _verdicts(exp, m):
                 if e is not None and d in sd:
                     out.append(f'- {name} {d}: error {_fmt(e, d)} '
                                f'{"below" if e < sd[d] else "ABOVE"} σ {_fmt(sd[d], d)}.')
-        out.append('- The thesis ran feed-forward only (its F_x error was 2.6 σ); `K_var_fb` '
-                   'adds the PI force feedback of (26) on the F/T reading.')
+        ff = v.get('K_var_ff', {}).get('rms_err', {}).get('f_x')
+        ratio = f'{ff / sd["f_x"]:.1f} σ' if ff is not None and sd.get('f_x') else 'n/a'
+        out.append('- `K_var_ff` is the thesis\' controller: the desired force fed forward, '
+                   'nothing measured (the thesis\' F_x error: 2.6 σ; ours: ' + ratio + '). '
+                   'Open loop, the force at the pen tip is whatever the joints\' stiction '
+                   'leaves of J^T F_d -- a few N either way on the simulated arm -- and the '
+                   'pen is rigid on a stiff board, where a human-held marker has a compliant '
+                   'hand behind it.')
+        out.append('- `K_var_fb` is ours for contact (`config/controller_drawing.yaml`): PI '
+                   'force feedback (26) on the F/T reading, damping along the pressing axis, '
+                   'joint friction fed forward along the reference\'s motion and a guarded '
+                   'approach (2 cm/s) while the pen is off the board.')
+        out.append('- The recorded wrench of each 10 ms sample is the mean of the 1 kHz F/T '
+                   'readings in that period (`wrench_pairing: mean`): the sliding pen\'s '
+                   'contact force chatters at 50-500 Hz in MuJoCo, and one reading in ten '
+                   'would alias that into both the demonstrations\' σ and the error.')
     return out
 
 

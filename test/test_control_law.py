@@ -337,31 +337,43 @@ def test_friction_feedforward_term(robot):
 
 def test_reference_friction_sign_frees_the_approach_of_a_force_axis(robot):
     """friction_sign 'reference' on a force axis out of contact: the Coulomb feed-forward
-    along J# v, v = w F_d / D_f the approach the law drives, w = 1 - |F_m| / threshold
-    (clipped to [0, 1]); nothing in contact."""
+    along J# v, v = w (min(F_d / D_f, approach_speed) - (J dq)_S), w = 1 - |F_m| /
+    threshold (clipped to [0, 1]): it frees the joints below the approach speed, fades
+    out towards contact and is nothing in contact or at the approach speed."""
     q, x, quat = _state(robot)
     fc = np.array([0.5, 0.9, 0.6, 1.3, 0.8, 0.3, 0.6])
-    wd = np.array([5.0, 0, 0, 0, 0, 0])
     robot.update(q, np.zeros(7))
     minv = np.linalg.inv(robot.mass_matrix)
     lam = np.linalg.inv(robot.jacobian @ minv @ robot.jacobian.T)
     j_sharp = minv @ robot.jacobian.T @ lam
 
-    def tau(s, f_meas):
+    def tau(s, f_meas, fd=5.0, dq=np.zeros(7), approach=True):
         law = make_law(selection=[1, 0, 0, 0, 0, 0], q_nullspace=q, torque_rate_limit=1e9,
                        force_damping=[60.0, 0, 0, 0, 0, 0], force_contact_threshold=1.0,
                        force_filter_cutoff=0.0, friction_compensation=s,
                        friction_coulomb=fc, friction_sign='reference',
-                       friction_velocity_eps=0.01)
-        robot.update(q, np.zeros(7))
+                       friction_velocity_eps=0.01, approach_speed=0.02,
+                       friction_approach=approach)
+        robot.update(q, dq)
         law.reset(tau_init=robot.gravity)
-        return _compute(law, robot, q, np.zeros(7), x, quat, wrench_d=wd,
+        return _compute(law, robot, q, dq, x, quat, wrench_d=np.array([fd, 0, 0, 0, 0, 0]),
                         f_meas=np.array([f_meas, 0, 0, 0, 0, 0]))
 
+    def ff(f_meas, **kw):
+        return tau(0.8, f_meas, **kw) - tau(0.0, f_meas, **kw)
+
     for f_meas, w in ((0.0, 1.0), (0.5, 0.5), (-0.25, 0.75), (1.0, 0.0), (3.0, 0.0)):
-        v = np.array([w * 5.0 / 60.0, 0, 0, 0, 0, 0])
-        np.testing.assert_allclose(tau(0.8, f_meas) - tau(0.0, f_meas),
-                                   0.8 * fc * np.tanh(j_sharp @ v / 0.01), atol=1e-5)
+        for fd, speed in ((5.0, 0.02), (0.6, 0.01), (-3.0, -0.02)):   # 5/60 is capped
+            np.testing.assert_allclose(ff(f_meas, fd=fd),
+                                       0.8 * fc * np.tanh(j_sharp @ [w * speed, 0, 0, 0, 0, 0]
+                                                          / 0.01), atol=1e-5)
+    # already approaching at the approach speed: nothing to free (no reference twist here:
+    # the S-axis term is the only one)
+    dq = j_sharp @ [0.02, 0, 0, 0, 0, 0]
+    np.testing.assert_allclose(ff(0.0, dq=dq), 0.0, atol=1e-5)
+    # faster than that: it brakes (against the approach)
+    assert np.all(np.sign(ff(0.0, dq=3 * dq)) == -np.sign(ff(0.0)))
+    np.testing.assert_allclose(ff(0.0, approach=False), 0.0, atol=1e-12)   # switch off
 
 
 def test_saturation_and_rate_limit_hold_under_huge_error(robot):

@@ -46,16 +46,19 @@ def friction_ff(scale=None, task_file=None):
                 friction_velocity_eps=p['friction_velocity_eps'])
 
 
-def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015)):
-    """Press on the board with F_d along +x while following ``path(t) -> dy, dz``."""
+def run_whiteboard(gains, t_end, path, fd=5.0, ft_noise=(0.03, 0.0015), q0=None,
+                   law_kw=None):
+    """Press on the board with F_d along +x while following ``path(t) -> dy, dz``, from
+    ``q0`` (default HOME_Q['whiteboard']); ``law_kw`` overrides the law's arguments."""
     sim = Simulation('whiteboard', ft_noise=ft_noise, seed=3)
     rm = RobotModel('pen')
-    q_home = HOME_Q['whiteboard']
+    q_home = HOME_Q['whiteboard'] if q0 is None else np.asarray(q0, float)
+    sim.reset(q_home)
+    kw = dict(gains, **friction_ff(task_file='controller_drawing.yaml'), **(law_kw or {}))
     law = CL.HybridForceImpedanceLaw(selection=[1, 0, 0, 0, 0, 0],
                                      stiffness=[600.0] * 3 + [15.0] * 3,
                                      nullspace_stiffness=10.0, nullspace_damping=2.0,
-                                     q_nullspace=q_home, **gains,
-                                     **friction_ff(task_file='controller_drawing.yaml'))
+                                     q_nullspace=q_home, **kw)
     rm.update(sim.q.copy(), sim.dq.copy())
     x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
     law.reset(tau_init=rm.gravity)
@@ -150,36 +153,15 @@ def test_impact_and_saturation_bounded(runs):
 
 def run_approach(gap, fd, approach, t_end=2.0):
     """Pen ``gap`` [m] in front of the board, F_d = ``fd`` [N] along +x from t = 0, the
-    drawing configuration (PI on, friction_sign 'reference'), ``approach`` = friction_approach. Returns F_x (n,)
-    [N]."""
-    sim = Simulation('whiteboard', ft_noise=(0.03, 0.0015), seed=3)
+    drawing configuration (PI on, friction_sign 'reference'), ``approach`` =
+    friction_approach. Returns F_x (n,) [N]."""
     rm = RobotModel('pen')
     rm.update(HOME_Q['whiteboard'], np.zeros(7))
     q0 = rm.inverse_kinematics(np.array([scenes.BOARD_X - gap, -0.15, 0.55]),
                                rm.tcp_quaternion.copy(), q_init=HOME_Q['whiteboard'])
-    sim.reset(q0)
-    law = CL.HybridForceImpedanceLaw(selection=[1, 0, 0, 0, 0, 0],
-                                     stiffness=[600.0] * 3 + [15.0] * 3,
-                                     nullspace_stiffness=10.0, nullspace_damping=2.0,
-                                     q_nullspace=q0, **drawing_gains(),
-                                     **friction_ff(task_file='controller_drawing.yaml'),
-                                     friction_approach=approach)
-    rm.update(sim.q.copy(), sim.dq.copy())
-    x0, quat0 = rm.tcp_position.copy(), rm.tcp_quaternion.copy()
-    law.reset(tau_init=rm.gravity)
-    k = CL.stiffness_matrix([600.0] * 3 + [15.0] * 3)
-    wrench_d = np.array([fd, 0, 0, 0, 0, 0])
-    n = int(round(t_end / DT))
-    force = np.zeros(n)
-    for i in range(n):
-        q, dq = sim.q.copy(), sim.dq.copy()
-        rm.update(q, dq)
-        tau = law.compute(q, dq, rm.jacobian, rm.mass_matrix, rm.nonlinear, rm.gravity,
-                          rm.tcp_position, rm.tcp_quaternion, x0, quat0, wrench_d, k,
-                          sim.wrench.copy(), DT, np.zeros(6), np.zeros(6))
-        sim.step(tau)
-        force[i] = sim.sensor.wrench_true[0]
-    return force
+    r = run_whiteboard(drawing_gains(), t_end, lambda t: np.zeros(2), fd=fd, q0=q0,
+                       law_kw={'friction_approach': approach})
+    return r['force'][:, 0]
 
 
 def test_a_small_desired_force_reaches_the_board_through_joint_stiction():
