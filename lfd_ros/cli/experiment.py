@@ -17,8 +17,8 @@ and stops every process it started (also on Ctrl-C, SIGTERM or an error):
    (watering: K_var, K_min, K_max; drawing: force feedback off and on);
 4. generalise (watering): new start (+0.05 m x, +pi/66 about y) and goal (+0.15 m z,
    -pi/16 about y), 4.2.3;
-5. realtime check: the K_var reproduction again with the sim on the wall clock at 1 kHz,
-   for the controller's period statistics.
+5. realtime check: the K_var reproduction (drawing: K_var_fb) again with the sim on the
+   wall clock at 1 kHz, for the controller's period statistics.
 
 ``orientation`` is the Fig. 5 ablation (no robot needed). Output per task:
 ``OUT/<task>/metrics.json``, ``report.md`` and PNG figures; bags and the model are kept
@@ -136,13 +136,13 @@ class RobotExperiment:
             files.append(os.path.join(config_dir(), 'controller_drawing.yaml'))
         return files
 
-    def _start_controller(self, g, variant):
-        stats = os.path.join(self.out, 'logs', f'controller_{variant}.json')
+    def _start_controller(self, g, variant, name):
+        stats = os.path.join(self.out, 'logs', f'controller_{name}.json')
         if os.path.exists(stats):
             os.remove(stats)
         self.controller = g.start('lfd_controller', params_file=self._controller_files(variant),
                                   params={'task': self.task, 'stats_file': stats},
-                                  log_name=f'controller_{variant}')
+                                  log_name=f'controller_{name}')
         return stats
 
     def _stop_controller(self):
@@ -242,7 +242,8 @@ class RobotExperiment:
                 g, client, 'K_var', *start, goal=goal, name='generalised',
                 hold=max(self.hold_after, 6.0 if not self.quick else 4.0))
         if not (self.quick or self.args.no_realtime):
-            p.phase('realtime', 'K_var again with lfd_sim on the wall clock (1 kHz)')
+            p.phase('realtime', f'{self.main_variant()} again with lfd_sim on the wall clock '
+                                '(1 kHz)')
             try:
                 self._realtime(g, client, sim, sim_params, playback, playback_params)
             except OrchestrationError as exc:   # the lockstep results stand without it
@@ -267,7 +268,7 @@ class RobotExperiment:
         client.wait_for_sim(60)
         g.start('lfd_playback', params=playback_params, log_name='lfd_playback_realtime')
         self.reproductions['realtime'] = self._reproduce(
-            g, client, self.variants()[0], dmp.start_position_, dmp.start_quaternion_,
+            g, client, self.main_variant(), dmp.start_position_, dmp.start_quaternion_,
             name='realtime', reset=False)
 
     def _timelapse(self, client, name, tau, n_frames=4):
@@ -290,6 +291,10 @@ class RobotExperiment:
                 return
             shutil.copy(msg, os.path.join(frames_dir, f'{name}_{k}.png'))
 
+    def main_variant(self):
+        """Ours: variable stiffness, with force feedback on a contact task."""
+        return 'K_var_fb' if self.task == 'drawing' else 'K_var'
+
     def variants(self):
         return ('K_var', 'K_min', 'K_max') if self.task == 'watering' else ('K_var_ff',
                                                                             'K_var_fb')
@@ -303,7 +308,7 @@ class RobotExperiment:
         self._stop_controller()
         if reset:
             self._reset_arm(client, self._ik(start_pos, start_quat))
-        stats_path = self._start_controller(g, name)
+        stats_path = self._start_controller(g, variant, name)
         client.wait_sim_time(0.5, 60)     # the controller takes over and settles
         client.set_params('recorder', {'demo_dir': os.path.join(self.out, 'bags'),
                                        'task': f'repro_{name}'})
