@@ -49,8 +49,8 @@ happens to run, so it is deterministic under load and needs no ``use_sim_time``:
    * ``closest``: the wrench whose header stamp is closest to the pose stamp (earlier or
      later; ties: the earlier), final when a wrench stamped at or after the pose arrives,
      or a pose stamped more than ``max_pair_age`` later, or on stop.
-3. If no wrench is within ``max_pair_age`` of the pose stamp (the closest one for
-   ``closest``; any in the window, else the closest, for ``mean``) the sample is not
+3. If no wrench is within ``max_pair_age`` of the pose stamp (the closest one; for
+   ``mean`` the nearest in the window, whatever the window's length) the sample is not
    written (rejected pair, counted); otherwise it is written with the *pose* stamp as
    the sample stamp (header and bag time).
 
@@ -237,13 +237,13 @@ class PairSampler:
         return out
 
     def _window_mean(self, t_ns):
-        """(mean wrench, largest |dt| [ns]) of the wrenches in [t - half, t + half)."""
+        """(mean wrench, smallest |dt| [ns]) of the wrenches in [t - half, t + half)."""
         lo, hi = t_ns - self.half_ns, t_ns + self.half_ns
         inside = [(t, w) for t, w in self.wrenches if lo <= t < hi]
         if not inside:
             return None, None
         return (np.mean([w for _, w in inside], axis=0),
-                max(abs(t - t_ns) for t, _ in inside))
+                min(abs(t - t_ns) for t, _ in inside))
 
     def _finish(self):
         t_ns, pos, quat = self.pending.popleft()

@@ -203,6 +203,25 @@ def test_pair_sampler_mean_pairing_against_brute_force():
     assert n_fallback > 0    # the thinned stretches exercised the fallback
 
 
+def test_pair_sampler_mean_over_a_long_period():
+    """20 Hz samples of a 1 kHz wrench: the mean over the 50 ms around each pose (longer
+    than max_pair_age: still paired), exactly the numpy mean."""
+    ms = 1_000_000
+    t = 10**9 + np.arange(0, 2000) * ms                    # pose and wrench at 1 kHz
+    val = np.sin(np.arange(2000) * 0.05)
+    smp = PairSampler(rate=20.0, max_pair_age=0.006, wrench_buffer=1000, pairing='mean')
+    out = []
+    for i, ti in enumerate(t):
+        out += smp.add_pose(ti, np.zeros(3), np.array([1.0, 0, 0, 0]))
+        out += smp.add_wrench(ti, np.array([val[i], 0, 0, 0, 0, 0.0]))
+    out += smp.flush()
+    assert smp.rejected == 0 and len(out) == 40
+    for k, s in enumerate(out):
+        assert s[0] == t[50 * k]
+        win = (t >= t[50 * k] - 25 * ms) & (t < t[50 * k] + 25 * ms)
+        np.testing.assert_allclose(s[3][0], val[win].mean(), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     group, h, sims = ros
