@@ -60,13 +60,17 @@ controller:
     friction_compensation: 0.9
     friction_torque_eps: 0.05        # [Nm]
     # Coulomb part along the commanded torque ('torque': also breaks away at rest), along
-    # the joint velocity ('velocity': only what sliding friction opposes) or along the joint
-    # velocity of the reference ('reference': predictive; the drawing task's choice)
-    friction_sign: torque
+    # the joint velocity ('velocity': only what sliding friction opposes), along the joint
+    # velocity of the reference ('reference': predictive; the drawing task's choice) or
+    # 'blend': tanh(J# V_d / friction_velocity_eps + tau_c / friction_torque_eps), the
+    # reference's motion while it moves, the torque's sign at rest. Watering in simulation:
+    # x / z / theta_y tracking 2.1 / 0.84 mm / 0.018 rad against 3.5 / 1.7 mm / 0.034 rad
+    # with 'torque'; the generalised goal is reached as closely (0.5-0.6 mm, 0.005-0.008 rad)
+    friction_sign: blend
     friction_velocity_eps: 0.01      # [rad/s]
-    # with 'reference': also along the approach F_d / D_f of a force axis out of contact
-    # (|F_m| below the contact threshold): J^T F_d of a few N is below the joints' Coulomb
-    # friction, which otherwise holds the tool off the surface
+    # with 'reference' or 'blend': also along the approach F_d / D_f of a force axis out of
+    # contact (|F_m| below the contact threshold): J^T F_d of a few N is below the joints'
+    # Coulomb friction, which otherwise holds the tool off the surface
     friction_approach: true
     # ... up to this approach speed [m/s] (a guarded move: the simulated pen hits the board
     # at 17 N peak at 2 cm/s, 32 N at F_d / D_f = 8 cm/s)

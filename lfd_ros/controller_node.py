@@ -119,13 +119,14 @@ PARAMS = {
     'friction_torque_eps': ParamSpec('torque scale of the smooth Coulomb sign '
                                      'tanh(tau_c / eps) [Nm]', 1e-4, 10.0),
     'friction_sign': ParamSpec("direction of the Coulomb feed-forward: 'torque' (the "
-                               "commanded torque), 'velocity' (the joint velocity) or "
-                               "'reference' (the joint velocity of the reference twist)",
-                               choices=('torque', 'velocity', 'reference')),
+                               "commanded torque), 'velocity' (the joint velocity), "
+                               "'reference' (the joint velocity of the reference twist) or "
+                               "'blend' (the reference's while it moves, the torque's at rest)",
+                               choices=('torque', 'velocity', 'reference', 'blend')),
     'friction_velocity_eps': ParamSpec('velocity scale of the smooth Coulomb sign '
                                        'tanh(dq / eps) with friction_sign velocity [rad/s]',
                                        1e-4, 1.0),
-    'friction_approach': ParamSpec("with friction_sign 'reference': also along the approach "
+    'friction_approach': ParamSpec("with friction_sign reference or blend: along the approach "
                                    'F_d / D_f of a force axis out of contact (frees the '
                                    'joints\' stiction before the tool touches)'),
     'approach_speed': ParamSpec('largest approach speed that feed-forward drives [m/s]',
@@ -292,7 +293,7 @@ class ControllerNode(Node):
         self._accel_filter = LowPassFilter(6, g('feedforward_filter_cutoff'))
         self._use_twist = (self.law.reference_velocity_damping
                            or self.law.acceleration_feedforward
-                           or self.law.fric_sign == 'reference')
+                           or self.law.fric_sign in ('reference', 'blend'))
         # -- state --------------------------------------------------------------------
         self.t_now = None            # controller clock [s] (latest joint-state stamp)
         self.t_pose = None           # the pose reference is known until then (newest stamp

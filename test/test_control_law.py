@@ -335,6 +335,38 @@ def test_friction_feedforward_term(robot):
         make_law(friction_compensation=1.5)
 
 
+def test_blend_friction_sign(robot):
+    """friction_sign 'blend': tau_fr = s F_c tanh(J# V_d / eps_v + tau_c / eps_tau) (+ s F_v
+    dq): the reference's joint velocity while it moves, the commanded torque at rest."""
+    q, x, quat = _state(robot)
+    dq = np.array([0.02, -0.005, 0.0, 0.1, -0.05, 0.001, 0.03])
+    fc = np.array([0.5, 0.9, 0.6, 1.3, 0.8, 0.3, 0.6])
+    fv = np.array([0.06, 0.2, 0.04, 0.2, 0.1, 0.002, 0.06])
+    robot.update(q, dq)
+    minv = np.linalg.inv(robot.mass_matrix)
+    lam = np.linalg.inv(robot.jacobian @ minv @ robot.jacobian.T)
+    j_sharp = minv @ robot.jacobian.T @ lam
+    for twist in (np.zeros(6), np.array([0.0, 0.004, -0.002, 0.0, 0.01, 0.0])):
+        taus = []
+        for s in (0.0, 0.8):
+            law = make_law(q_nullspace=q, torque_rate_limit=1e9, friction_compensation=s,
+                           friction_coulomb=fc, friction_viscous=fv, friction_sign='blend',
+                           friction_torque_eps=0.05, friction_velocity_eps=0.01)
+            robot.update(q, dq)
+            law.reset(tau_init=robot.gravity)
+            taus.append(law.compute(q, dq, robot.jacobian, robot.mass_matrix, robot.nonlinear,
+                                    robot.gravity, robot.tcp_position, robot.tcp_quaternion,
+                                    x + [0.002, -0.001, 0.0], quat, np.zeros(6),
+                                    CL.stiffness_matrix([600.0] * 3 + [15.0] * 3),
+                                    np.zeros(6), DT, twist, np.zeros(6)).copy())
+        tau_c = taus[0] - robot.nonlinear
+        arg = j_sharp @ twist / 0.01 + tau_c / 0.05
+        np.testing.assert_allclose(taus[1] - taus[0], 0.8 * (fc * np.tanh(arg) + fv * dq),
+                                   atol=1e-5)
+    with pytest.raises(ValueError):
+        make_law(friction_sign='sideways')
+
+
 def test_reference_friction_sign_frees_the_approach_of_a_force_axis(robot):
     """friction_sign 'reference' on a force axis out of contact: the Coulomb feed-forward
     along J# v, v = w (min(F_d / D_f, approach_speed) - (J dq)_S), w = 1 - |F_m| /
