@@ -58,14 +58,15 @@ controller:
     # so the controller stands in for it. s < 1 keeps the rest of the friction dissipative.
     # Set 0 on hardware that does it itself.
     friction_compensation: 0.9
-    friction_torque_eps: 0.05        # [Nm]
+    friction_torque_eps: 0.02        # [Nm]
     # Coulomb part along the commanded torque ('torque': also breaks away at rest), along
     # the joint velocity ('velocity': only what sliding friction opposes), along the joint
     # velocity of the reference ('reference': predictive; the drawing task's choice) or
     # 'blend': tanh(J# V_d / friction_velocity_eps + tau_c / friction_torque_eps), the
-    # reference's motion while it moves, the torque's sign at rest. Watering in simulation:
-    # x / z / theta_y tracking 2.1 / 0.84 mm / 0.018 rad against 3.5 / 1.7 mm / 0.034 rad
-    # with 'torque'; the generalised goal is reached as closely (0.5-0.6 mm, 0.005-0.008 rad)
+    # reference's motion while it moves, the torque's sign at rest. lfd-experiment watering:
+    # K_var tracks x / z / theta_y at 2.4 / 1.0 mm / 0.021 rad (with 'torque' and 0.05 Nm:
+    # 3.5 / 1.7 mm / 0.033 rad) and the generalised goal is reached within 0.6 mm /
+    # 0.002 rad (0.5 mm / 0.006 rad)
     friction_sign: blend
     friction_velocity_eps: 0.01      # [rad/s]
     # with 'reference' or 'blend': also along the approach F_d / D_f of a force axis out of

@@ -560,10 +560,13 @@ class HybridForceImpedanceLaw:
         none at rest and none along the force-controlled axes), or ``'blend'``,
         ``tanh(J# (I - S) V_d / friction_velocity_eps + tau_c / friction_torque_eps)``:
         the reference's motion while it moves, the commanded torque once it rests.
-        On the simulated watering task 'blend' halves the tracking error of 'torque'
-        (x / z / theta_y 2.1 mm / 0.84 mm / 0.018 rad against 3.5 / 1.7 / 0.034, in
-        process, same model) and keeps its break-away at rest ('reference' alone left
-        the generalised goal 4.6 mm / 0.056 rad off, stuck in the stiction band).
+        On the simulated watering task (in process, same model, ``tau_eps`` 0.02 Nm)
+        'blend' tracks at x / z / theta_y 2.5 mm / 1.0 mm / 0.022 rad against 3.5 / 1.7
+        / 0.034 with 'torque' (0.05 Nm), and the sharper torque sign at rest brings the
+        generalised goal to 0.2 mm / 0.002 rad (0.5 mm / 0.006 rad); 'reference' alone
+        left it 4.6 mm / 0.056 rad off, stuck in the stiction band. (A sharper 'torque'
+        sign alone had destabilised the low-stiffness reproduction: during motion its
+        sign flips with the tracking error.)
     friction_velocity_eps : float
         Velocity scale of that smooth sign [rad/s].
     friction_approach : bool
