@@ -41,11 +41,11 @@ at that moment and holds it with zero desired wrench (on the force-controlled ax
 arm then exerts no force: damping only) until setpoints resume; likewise the desired
 wrench drops to zero when its stream runs out. Keyed on the stamps, a publisher stall
 shorter than its look-ahead plus the timeout is bridged (``lfd_playback`` re-sends what
-it missed when it catches up): on the 2-core CI machine the playback node of a lockstep
-run stalled for up to 120 ms of simulated time, and an arrival-based 100 ms watchdog
-then let go of the pen on the whiteboard four times in one reproduction. A clock that jumps back (a
-simulation reset) drops all setpoints and holds the measured pose. Malformed setpoints
-are logged, counted and dropped; they never reach the law.
+it missed when it catches up): on the 2-core machine the playback node of a lockstep run
+stalled for 120-600 ms of simulated time, and an arrival-keyed 100 ms watchdog then let
+go of the pen on the whiteboard one to four times per reproduction. A clock that jumps
+back (a simulation reset) drops all setpoints and holds the measured pose. Malformed
+setpoints are logged, counted and dropped; they never reach the law.
 """
 import json
 import time
