@@ -62,8 +62,9 @@ controller:
     # Coulomb part along the commanded torque ('torque': also breaks away at rest), along
     # the joint velocity ('velocity': only what sliding friction opposes), along the joint
     # velocity of the reference ('reference': predictive; the drawing task's choice) or
-    # 'blend': tanh(J# V_d / friction_velocity_eps + tau_c / friction_torque_eps), the
-    # reference's motion while it moves, the torque's sign at rest. lfd-experiment watering:
+    # 'blend': tanh(J# V_d / friction_velocity_eps + tau_c / friction_torque_eps), the sum:
+    # it leads a moving reference where the torque alone lags it, and is the torque's sign
+    # once the reference rests. lfd-experiment watering:
     # K_var tracks x / z / theta_y at 2.4 / 1.0 mm / 0.021 rad (with 'torque' and 0.05 Nm:
     # 3.5 / 1.7 mm / 0.033 rad) and the generalised goal is reached within 0.6 mm /
     # 0.002 rad (0.5 mm / 0.006 rad)
@@ -86,7 +87,8 @@ controller:
     reference_velocity_damping: true
     acceleration_feedforward: true
     feedforward_filter_cutoff: 10.0  # [Hz] low-pass of the A_d estimate (0 = none)
-    # pose setpoints older than this -> hold the measured pose, zero desired wrench [s]
+    # the clock this far past the newest pose setpoint (its stamp, or its arrival if later)
+    # -> hold the measured pose, zero desired wrench [s]
     watchdog_timeout: 0.1
     # setpoint rendering by header stamp (lfd_ros/setpoints.py): linear / slerp between the
     # stamped setpoints around now; lfd_playback stamps them `lookahead` s ahead

@@ -8,16 +8,16 @@ controller:
   ros__parameters:
     task: drawing
     # joint friction feed-forward along the joint velocity the *reference* asks for
-    # (J# (I - S) V_d): the default (along the commanded torque) pushes on against the
-    # board, which blocks the motion without friction opposing it (feed-forward static force
+    # (J# (I - S) V_d): along the commanded torque (also in the default 'blend') it pushes
+    # on against the board, which blocks the motion without friction opposing it (static force
     # 7.0 N instead of 5 N); along the measured velocity it kicks at every break-away
     # (stick-slip). Measured with the MuJoCo plant (0.25 m stroke, PI on): y/z RMS error
     # 1.3/0.5 mm, against 5.1/3.4 mm without friction feed-forward, 2.8/1.6 mm along the
     # torque and 1.5/1.2 mm along the measured velocity
     friction_compensation: 0.9
     friction_sign: reference
-    # damping along the pressing axis: limits the approach speed to the board
-    # (F_d / d = 5 N / 60 Ns/m = 8 cm/s) and so the impact force
+    # damping along the pressing axis: F_d / d = 5 N / 60 Ns/m = 8 cm/s towards the board
+    # (the guarded approach of controller.yaml caps it at approach_speed, 2 cm/s)
     force_damping: [60.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     force_feedback:
       kp: [1.5, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -17,8 +17,9 @@ recorder:
     # a pose and a wrench pair only if their stamps differ by at most this [s]
     # (learner.yaml pair_tolerance reads the bag with the same 6 ms)
     max_pair_age: 0.006
-    # recent wrench messages kept for pairing (1 kHz: 64 ms; at least one sample period)
-    wrench_buffer: 64
+    # most wrench messages kept for pairing (those older than any pairing can use are
+    # dropped anyway; 10000 = 10 s of a 1 kHz stream, enough for rates down to 0.1 Hz)
+    wrench_buffer: 10000
     # the wrench of a sample: mean over the sample period centred on the pose stamp
     # (anti-aliased decimation of the 1 kHz F/T stream), or the closest in stamp
     wrench_pairing: mean

@@ -559,7 +559,8 @@ class HybridForceImpedanceLaw:
         the joint velocity the reference asks for, ``J# (I - S) V_d`` (predictive, smooth,
         none at rest and none along the force-controlled axes), or ``'blend'``,
         ``tanh(J# (I - S) V_d / friction_velocity_eps + tau_c / friction_torque_eps)``:
-        the reference's motion while it moves, the commanded torque once it rests.
+        the sum of both arguments, so the feed-forward leads a moving reference where the
+        torque alone lags it, and is the torque's sign once the reference rests.
         On the simulated watering task (in process, same model, ``tau_eps`` 0.02 Nm)
         'blend' tracks at x / z / theta_y 2.5 mm / 1.0 mm / 0.022 rad against 3.5 / 1.7
         / 0.034 with 'torque' (0.05 Nm), and the sharper torque sign at rest brings the
@@ -633,6 +634,14 @@ class HybridForceImpedanceLaw:
         self.fric_velocity_eps = float(friction_velocity_eps)
         self.fric_approach = bool(friction_approach)
         self.approach_speed = np.broadcast_to(np.asarray(approach_speed, float), (6,)).copy()
+        # per-tick constants of _approach_velocity (the 1 kHz path allocates nothing)
+        thr = self.force_pi.contact_threshold
+        self._thr_inv = np.divide(1.0, thr, out=np.zeros(6), where=thr > 0.0)
+        self._has_thr = (thr > 0.0).astype(float)
+        self._df_floor = np.maximum(self.force_damping, 1.0)
+        self._neg_speed = -self.approach_speed
+        self._fric_tmp = np.zeros(n)
+        self._lam_v = np.zeros(6)
         self._fric = np.zeros(n)
         # state
         self.tau_prev = np.zeros(n)
@@ -662,6 +671,7 @@ class HybridForceImpedanceLaw:
         self.p = 1.0 - self.s
         self._pp = np.outer(self.p, self.p)
         self.force_pi.reset()
+        self.force_filter.reset()   # it only runs while an axis is selected: may be stale
 
     def reset(self, tau_init=None, stiffness=None):
         """Forget the force integral and filter; start the rate limiter from ``tau_init``."""
@@ -761,27 +771,27 @@ class HybridForceImpedanceLaw:
 
         Out of contact a force axis is pushed by ``F_d`` against the damping ``D_f``,
         towards the surface at ``F_d / D_f`` (``D_f`` floored at 1 Ns/m), here capped at
-        ``approach_speed``; the Coulomb feed-forward of ``friction_sign: reference`` runs
-        along the difference between that speed and the measured one, so it frees the
-        joints while the tool is slower and brakes it when it is faster: a guarded
-        approach at a set speed. Without it the joints' stiction holds the tool where it
-        is -- on the simulated whiteboard a pen 50 um off the board stayed there for 1.1 s
-        while F_d rose from 1 to 5 N, and 5 mm off with F_d = 1 N it never arrived --
-        and without the cap it hits the board at F_d / D_f (8 cm/s: a 32 N impact peak).
+        ``approach_speed``; the Coulomb feed-forward of ``friction_sign`` 'reference' or
+        'blend' runs along the difference between that speed and the measured one, so it
+        frees the joints while the tool is slower and brakes it when it is faster: a
+        guarded approach at a set speed. Without it the joints' stiction holds the tool
+        where it is -- on the simulated whiteboard a pen 50 um off the board stayed there
+        for 1.1 s while F_d rose from 1 to 5 N, and 5 mm off with F_d = 1 N it never
+        arrived -- and without the cap it hits the board at F_d / D_f (8 cm/s: a 32 N
+        impact peak).
         The weight fades linearly from 1 at zero measured force to 0 at the contact
         threshold (no step in the torque at contact; in contact the axis does not move).
         """
-        thr = self.force_pi.contact_threshold
         free = self._free
         np.abs(self.force_filter.y, out=free)
-        np.divide(free, thr, out=free, where=thr > 0.0)
-        free[thr <= 0.0] = 1.0                    # no threshold: no contact known, none
+        free *= self._thr_inv
         np.subtract(1.0, free, out=free)
         np.clip(free, 0.0, 1.0, out=free)
+        free *= self._has_thr                     # no threshold: no contact known, none
         free *= self.s
         v = self._vapp
-        np.divide(wrench_d, np.maximum(self.force_damping, 1.0), out=v)
-        np.clip(v, -self.approach_speed, self.approach_speed, out=v)
+        np.divide(wrench_d, self._df_floor, out=v)
+        np.clip(v, self._neg_speed, self.approach_speed, out=v)
         v -= self._vel                            # the measured twist J dq
         v *= free
         return v
@@ -867,10 +877,12 @@ class HybridForceImpedanceLaw:
                     np.multiply(self.p, twist_d, out=v)
                 if self.fric_approach and self.s.any():
                     v += self._approach_velocity(wrench_d)
-                np.dot(minv_jt, lam @ v, out=fr)
+                np.dot(lam, v, out=self._lam_v)
+                np.dot(minv_jt, self._lam_v, out=fr)
                 fr /= self.fric_velocity_eps
                 if self.fric_sign == 'blend':         # + the commanded torque's sign
-                    fr += tau / self.fric_eps
+                    np.divide(tau, self.fric_eps, out=self._fric_tmp)
+                    fr += self._fric_tmp
             else:
                 np.divide(tau, self.fric_eps, out=fr)
             np.tanh(fr, out=fr)

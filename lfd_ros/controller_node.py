@@ -123,8 +123,9 @@ PARAMS = {
                                "'reference' (the joint velocity of the reference twist) or "
                                "'blend' (the reference's while it moves, the torque's at rest)",
                                choices=('torque', 'velocity', 'reference', 'blend')),
-    'friction_velocity_eps': ParamSpec('velocity scale of the smooth Coulomb sign '
-                                       'tanh(dq / eps) with friction_sign velocity [rad/s]',
+    'friction_velocity_eps': ParamSpec('joint velocity scale of the smooth Coulomb sign '
+                                       'tanh(v / eps) of friction_sign velocity, reference '
+                                       'and blend [rad/s]',
                                        1e-4, 1.0),
     'friction_approach': ParamSpec("with friction_sign reference or blend: along the approach "
                                    'F_d / D_f of a force axis out of contact (frees the '

@@ -360,16 +360,20 @@ def _verdicts(exp, m):
                                f'{"below" if e < sd[d] else "ABOVE"} σ {_fmt(sd[d], d)}.')
         ff = v.get('K_var_ff', {}).get('rms_err', {}).get('f_x')
         ratio = f'{ff / sd["f_x"]:.1f} σ' if ff is not None and sd.get('f_x') else 'n/a'
-        out.append('- `K_var_ff` is the thesis\' controller: the desired force fed forward, '
-                   'nothing measured (the thesis\' F_x error: 2.6 σ; ours: ' + ratio + '). '
+        out.append('- `K_var_ff` is the thesis\' force control: the desired force fed '
+                   'forward, no force feedback (K_P = K_I = 0 in (26); the rest is our '
+                   'default controller, `config/controller.yaml`, whose friction feed-forward '
+                   'only uses the F/T reading to know when the pen is off the board). The '
+                   'thesis\' F_x error: 2.6 σ; ours: ' + ratio + '. '
                    'Open loop, the force at the pen tip is whatever the joints\' stiction '
                    'leaves of J^T F_d -- a few N either way on the simulated arm -- and the '
                    'pen is rigid on a stiff board, where a human-held marker has a compliant '
                    'hand behind it.')
-        out.append('- `K_var_fb` is ours for contact (`config/controller_drawing.yaml`): PI '
-                   'force feedback (26) on the F/T reading, damping along the pressing axis, '
-                   'joint friction fed forward along the reference\'s motion and a guarded '
-                   'approach (2 cm/s) while the pen is off the board.')
+        out.append('- `K_var_fb` is ours for contact (`config/controller_drawing.yaml` on '
+                   'top): PI force feedback (26) on the F/T reading, damping along the '
+                   'pressing axis, joint friction fed forward along the reference\'s motion '
+                   'only; both variants approach the board at most at 2 cm/s (guarded '
+                   'approach) while the pen is off it.')
         out.append('- The recorded wrench of each 10 ms sample is the mean of the 1 kHz F/T '
                    'readings in that period (`wrench_pairing: mean`): the sliding pen\'s '
                    'contact force chatters at 50-500 Hz in MuJoCo, and one reading in ten '

@@ -14,8 +14,10 @@ RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
-#: Setpoints from playback (pose, wrench, stiffness) at >= 100 Hz: reliable, a few deep.
-SETPOINT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+#: Setpoints from playback (pose, wrench, stiffness) at >= 100 Hz: reliable, deep enough
+#: for lfd_playback's catch-up burst after a stall (lookahead * rate + 2 = 17 per topic at
+#: 0.15 s and 100 Hz), whose oldest messages are the ones stamped nearest "now".
+SETPOINT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: Data a late joiner must still get (learned path, task config): transient local.

@@ -18,8 +18,8 @@ holds
   overlap): ``task``, ``rate_hz``, ``pose_topic``, ``wrench_topic``, ``frame`` (of the
   poses), ``wrench_frame``, ``start_time`` (UTC, ISO 8601), ``first_stamp_ns``,
   ``last_stamp_ns``, ``duration_s``, ``sample_count``, ``gap_count``, ``missed_samples``,
-  ``rejected_pairs``, ``wrench_pairing``, ``dropped_pose_msgs``, ``dropped_wrench_msgs``, ``raw_topics``,
-  ``pairing``, ``stop_reason``.
+  ``rejected_pairs``, ``wrench_pairing``, ``dropped_pose_msgs``, ``dropped_wrench_msgs``,
+  ``raw_topics``, ``pairing``, ``stop_reason``.
 
 Pairing rule (:class:`PairSampler`)
 -----------------------------------
@@ -116,8 +116,9 @@ PARAMS = {
                               'topic name in the bag'),
     'max_pair_age': ParamSpec('largest |pose stamp - wrench stamp| [s] of a written pair',
                               0.0, 1.0),
-    'wrench_buffer': ParamSpec('number of recent wrenches kept for pairing (at least one '
-                               'sample period of the F/T stream)', 1, 100000),
+    'wrench_buffer': ParamSpec('most wrenches kept for pairing (older than any pairing can '
+                               'use are dropped anyway; at least one sample period of the '
+                               'F/T stream)', 1, 1000000),
     'wrench_pairing': ParamSpec("wrench of a sample: 'mean' over the sample period centred "
                                 "on the pose stamp (anti-aliased), or the 'closest' in stamp",
                                 choices=('mean', 'closest')),
@@ -163,7 +164,7 @@ class PairSampler:
     max_pair_age : float
         Largest |pose stamp - wrench stamp| [s] of a pair.
     wrench_buffer : int
-        Number of recent wrenches kept for pairing.
+        Most wrenches kept (those older than any pairing can use are dropped anyway).
     pairing : {'closest', 'mean'}
         The wrench of a sample: the one closest in stamp, or the mean over the sample
         period centred on the pose stamp.
@@ -214,7 +215,15 @@ class PairSampler:
     def add_wrench(self, t_ns, wrench):
         self.wrenches.append((int(t_ns), wrench))
         self.t_wrench_max_ns = max(self.t_wrench_max_ns, int(t_ns))
-        return self._finish_ready()
+        out = self._finish_ready()
+        # keep by time what a pairing can still use (whatever the F/T rate: a 10 Hz window
+        # spans 100 readings of a 1 kHz stream); wrench_buffer only caps the count
+        t_ref = self.pending[0][0] if self.pending else self.t_pose_max_ns
+        horizon = t_ref - self.half_ns - self.max_pair_age_ns
+        w = self.wrenches
+        while len(w) > 1 and w[0][0] < horizon:
+            w.popleft()
+        return out
 
     def flush(self):
         """Finish the poses still waiting for their wrench (on stop)."""

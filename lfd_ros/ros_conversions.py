@@ -268,7 +268,8 @@ def run_events_node(factory, name, args=None, on_exit=None):
 
     Own SIGINT/SIGTERM handling: a KeyboardInterrupt raised inside the EventsExecutor's C++
     dispatch aborts the process (pybind11 terminate) before anything in ``finally`` runs.
-    The handlers only set a flag; the spin loop checks it every 0.1 s.
+    The first signal only sets a flag, which the spin loop checks every 0.1 s, and puts
+    the default handlers back: a second one ends a node whose callback hangs at once.
     """
     import signal
 
@@ -277,8 +278,14 @@ def run_events_node(factory, name, args=None, on_exit=None):
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_DFL)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.append(signum))
+        signal.signal(sig, on_signal)
     node = None
     try:
         node = create_node_or_exit(factory, name)

@@ -203,23 +203,29 @@ def test_pair_sampler_mean_pairing_against_brute_force():
     assert n_fallback > 0    # the thinned stretches exercised the fallback
 
 
-def test_pair_sampler_mean_over_a_long_period():
-    """20 Hz samples of a 1 kHz wrench: the mean over the 50 ms around each pose (longer
-    than max_pair_age: still paired), exactly the numpy mean."""
+@pytest.mark.parametrize('rate', [20.0, 5.0])
+def test_pair_sampler_mean_over_a_long_period(rate):
+    """5-20 Hz samples of a 1 kHz wrench: the mean over the 50-200 ms around each pose
+    (longer than max_pair_age: still paired; more readings than the config's old 64-long
+    buffer), exactly the numpy mean; the buffer keeps only what a pairing can use."""
     ms = 1_000_000
-    t = 10**9 + np.arange(0, 2000) * ms                    # pose and wrench at 1 kHz
-    val = np.sin(np.arange(2000) * 0.05)
-    smp = PairSampler(rate=20.0, max_pair_age=0.006, wrench_buffer=1000, pairing='mean')
-    out = []
+    n = 4000
+    t = 10**9 + np.arange(0, n) * ms                       # pose and wrench at 1 kHz
+    val = np.sin(np.arange(n) * 0.05)
+    smp = PairSampler(rate=rate, max_pair_age=0.006, wrench_buffer=10000, pairing='mean')
+    out, kept = [], 0
     for i, ti in enumerate(t):
         out += smp.add_pose(ti, np.zeros(3), np.array([1.0, 0, 0, 0]))
         out += smp.add_wrench(ti, np.array([val[i], 0, 0, 0, 0, 0.0]))
+        kept = max(kept, len(smp.wrenches))
     out += smp.flush()
-    assert smp.rejected == 0 and len(out) == 40
-    for k, s in enumerate(out):
-        assert s[0] == t[50 * k]
-        win = (t >= t[50 * k] - 25 * ms) & (t < t[50 * k] + 25 * ms)
+    step = int(round(1000 / rate))
+    assert smp.rejected == 0 and len(out) == n // step
+    for k, s in enumerate(out[:-1]):                        # the last window is cut by stop
+        assert s[0] == t[step * k]
+        win = (t >= t[step * k] - step // 2 * ms) & (t < t[step * k] + step // 2 * ms)
         np.testing.assert_allclose(s[3][0], val[win].mean(), rtol=0, atol=1e-12)
+    assert kept <= step + 10                                # one period, not all of it
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
