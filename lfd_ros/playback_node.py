@@ -31,9 +31,9 @@ narrower in time as tau shrinks; one kernel spacing per substep left ~1e-6 at ta
 When the node clock has advanced by more than one period (a late tick: the node did not
 get the CPU), the stepper catches up by as many fixed steps and publishes each setpoint
 it passed whose stamp is not yet behind the clock by more than a period (at most
-``lookahead * rate + 2`` of them), so the reproduction stays on the clock and the controller, which renders by
-stamp, gets the reference a stall interrupted as if it had not happened (with a stall
-shorter than the look-ahead, before it needed it). After ``t = tau`` the DMP keeps being
+``lookahead * rate + 2`` of them), so the reproduction stays on the clock and the
+controller, which renders by stamp, gets the reference a stall interrupted as if it had
+not happened (with a stall shorter than the look-ahead, before it needed it). After ``t = tau`` the DMP keeps being
 integrated for ``hold_after`` s (it converges to the goal; wrench and sigma stay at their
 ``t = tau`` values), then the last setpoint stays the final one and the state is ``done``.
 
