@@ -15,6 +15,9 @@ playback:
     start_from_current: true
     # largest age of that pose at start [s, wall time]
     pose_timeout: 0.5
+    # refuse to start while fewer subscriptions are matched to /lfd/desired_pose (0: none
+    # needed; an orchestrator that has just started the controller sets how many it expects)
+    min_subscribers: 0
     # after tau the DMP keeps converging to the goal for this long [s], then state "done"
     hold_after: 2.0
     # time constant of the goal filter for goals arriving on /lfd/goal_pose [s]

@@ -87,6 +87,8 @@ PARAMS = {
                                     'learned start pose)'),
     'pose_timeout': ParamSpec('largest age [s, wall time] of /franka/ee_pose at start with '
                               'start_from_current', 0.0, 3600.0),
+    'min_subscribers': ParamSpec('refuse to start while fewer subscriptions than this are '
+                                 'matched to /lfd/desired_pose (0: no check)', 0, 1000),
     'hold_after': ParamSpec('time [s] after tau during which the DMP keeps converging and '
                             'setpoints keep coming', 0.0, 3600.0),
     'goal_time_constant': ParamSpec('time constant [s] of the goal filter for goals on '
@@ -216,6 +218,13 @@ class Playback(Node):
             # motion at t = 0 and replay it all at once when the clock arrives
             raise ValueError('use_sim_time is set but no /clock received yet (is the '
                              'simulation running and publishing /clock?)')
+        matched = self._pub_pose.get_subscription_count()
+        if matched < p['min_subscribers']:
+            # setpoints are volatile: a controller still being discovered would miss the
+            # start (seen: a fresh lfd_controller got its first setpoint 2 s late)
+            raise ValueError(f'only {matched} subscriber(s) matched on /lfd/desired_pose '
+                             f'(min_subscribers {p["min_subscribers"]}): is the controller '
+                             'running and discovered yet?')
         path = os.path.expanduser(p['model_path'])
         model = LfDModel.load(path)
         goal_p = goal_q = None

@@ -128,13 +128,14 @@ def _start_playback(group, h, model_path, **params):
     return node
 
 
-def _start_when_ready(h, timeout=15.0):
-    """playback/start, retried while the fresh node has no /clock or pose yet (FakeSim
-    publishes both; which arrives first is up to the transport)."""
+def _start_when_ready(h, timeout=15.0, wait_for=('no /clock', 'no /franka/ee_pose')):
+    """playback/start, retried while the answer says the fresh node still waits for one of
+    ``wait_for`` (FakeSim publishes /clock and the pose; which arrives first is up to the
+    transport)."""
     deadline = time.monotonic() + timeout
     while True:
         resp = h.call('/playback/start')
-        waiting = 'no /clock' in resp.message or 'no /franka/ee_pose' in resp.message
+        waiting = any(w in resp.message for w in wait_for)
         if resp.success or not waiting or time.monotonic() > deadline:
             return resp
         time.sleep(0.05)
@@ -323,3 +324,20 @@ def test_no_start_before_the_first_clock(model_path, ros):
     _start_playback(group, h, model_path, start_from_current=False)
     resp = h.call('/playback/start')
     assert not resp.success and 'no /clock received yet' in resp.message, resp.message
+
+
+def test_no_start_before_the_controller_is_matched(model_path, ros):
+    """min_subscribers: setpoints are volatile, so a start before the controller's
+    subscription is matched loses the beginning of the motion (seen: a fresh controller
+    got its first setpoint 2 s late). Refused while fewer are matched; the same node
+    starts once the required number is there (here: the test's own subscription)."""
+    group, h, sims = ros
+    sims.append(FakeSim(h).start())
+    sp = _Setpoints(h)
+    _start_playback(group, h, model_path, start_from_current=False, min_subscribers=2)
+    resp = _start_when_ready(h, wait_for=('no /clock', 'only 0 subscriber(s)'))
+    assert not resp.success and 'only 1 subscriber(s) matched' in resp.message, resp.message
+    assert all(r.successful for r in h.set_params('playback', min_subscribers=1))
+    resp = _start_when_ready(h)
+    assert resp.success, resp.message
+    assert wait_until(lambda: sp.states()[-1:] == ['running'], 10.0), sp.states()

@@ -222,8 +222,11 @@ class RobotExperiment:
         from lfd_ros.model import LfDModel
         self.model = LfDModel.load(self.model_path)
         client.set_params('lfd_sim', {'teach_mode': False})
+        # min_subscribers: this client and the controller started for each reproduction (a
+        # fresh process may take seconds to be discovered; setpoints before that are lost)
         playback_params = {'model_path': self.model_path, 'use_sim_time': True,
-                           'hold_after': self.hold_after, 'start_from_current': True}
+                           'hold_after': self.hold_after, 'start_from_current': True,
+                           'min_subscribers': 2}
         playback = g.start('lfd_playback', params=playback_params)
         dmp = self.model.dmp
         for variant in self.variants():
@@ -320,9 +323,10 @@ class RobotExperiment:
         client.call('/recorder/start')
         client.setpoints.clear()
         client.states.pop('/lfd/playback/state', None)
-        for _ in range(40):   # a freshly started playback may not have a pose or clock yet
-            ok, msg = client.call('/playback/start', check=False)
-            if ok or not ('no /franka/ee_pose' in msg or 'no /clock' in msg):
+        for _ in range(200):  # a fresh playback may lack a pose or clock, a fresh controller
+            ok, msg = client.call('/playback/start', check=False)   # may not be matched yet
+            if ok or not any(m in msg for m in ('no /franka/ee_pose', 'no /clock',
+                                                'subscriber(s) matched')):
                 break
             client.wait_sim_time(0.05, 60)
         if not ok:
