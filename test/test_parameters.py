@@ -24,7 +24,8 @@ from lfd_ros.core.control.law import HybridForceImpedanceLaw
 from lfd_ros.core.learning import LEARNER_PARAMS, learner_defaults
 from lfd_ros.io.params import config_dir, load_params
 from lfd_ros.ros import node as runner
-from lfd_ros.ros.parameters import (CONFIG_FILES, module_params_file, node_schema,
+from lfd_ros.ros.parameters import (CONFIG_FILES, NODES_DOC, docs_dir, module_params_file,
+                                     node_schema, nodes_doc, render_nodes_doc,
                                      render_params_file)
 
 MODULES = {
@@ -132,6 +133,50 @@ def test_generator_check_mode_reports_a_stale_file(tmp_path):
         f.write('    extra: 1\n')
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 1 and 'playback.yaml' in res.stderr
+
+
+def test_nodes_doc_is_the_schemas():
+    """docs/nodes.md is what the schemas render (else: python -m lfd_ros.ros.parameters),
+    and each node's table row holds the spec's type, default and description."""
+    path = os.path.join(docs_dir(), NODES_DOC)
+    with open(path, encoding='utf-8') as f:
+        text = f.read()
+    assert text == nodes_doc(), f'{path} is stale: run python -m lfd_ros.ros.parameters'
+    sections = text.split('\n## ')[1:]
+    assert [s.split('\n', 1)[0] for s in sections] == \
+        ['lfd_' + f.removesuffix('.yaml') for f in CONFIG_FILES]
+    for section, module in zip(sections, CONFIG_FILES.values()):
+        rows = [r for r in section.splitlines() if r.startswith('| `')]
+        schema = node_schema(importlib.import_module(module))
+        assert [r.split('`')[1] for r in rows] == list(schema)
+        for row, spec in zip(rows, schema.values()):
+            cells = [c.strip() for c in row.strip('|').split(' | ')]
+            assert cells[1] == spec.type
+            assert cells[-1] == spec.description.replace('|', '\\|')
+
+
+def test_nodes_doc_follows_a_changed_description(tmp_path):
+    """A changed description (or default, or range) changes the page, and --check on the
+    old page fails naming it."""
+    specs = {'rate': ParamSpec(100.0, 'publish rate [Hz]', 1.0, 1000.0),
+             'mode': ParamSpec('a', 'the mode', choices=('a', 'b'))}
+    node = ('lfd_x', 'x', 'A node.', 'here', specs)
+    before = render_nodes_doc([node])
+    assert '| `rate` | double | `100.0` | [1.0, 1000.0] | publish rate [Hz] |' in before
+    assert '| `mode` | string | `a` | `a`, `b` | the mode |' in before
+    changed = dict(specs, rate=ParamSpec(100.0, 'publish rate [1/s]', 1.0, 1000.0))
+    assert render_nodes_doc([node[:4] + (changed,)]) != before
+    moved = dict(specs, rate=ParamSpec(100.0, 'publish rate [Hz]', 1.0, 500.0))
+    assert render_nodes_doc([node[:4] + (moved,)]) != before
+    # the repository's page, with one description edited by hand, is reported stale
+    stale = nodes_doc().replace('tool on the flange', 'the tool on the flange', 1)
+    (tmp_path / NODES_DOC).write_text(stale, encoding='utf-8')
+    cmd = [sys.executable, '-m', 'lfd_ros.ros.parameters', '--check', '--docs-dir',
+           str(tmp_path), NODES_DOC]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 1 and NODES_DOC in res.stderr
+    (tmp_path / NODES_DOC).write_text(nodes_doc(), encoding='utf-8')
+    assert subprocess.run(cmd, capture_output=True, text=True).returncode == 0
 
 
 def test_controller_overlays_change_only_what_they_set():
