@@ -8,5 +8,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/venv.sh
-if [ $# -eq 0 ]; then set -- all; fi
+# with no arguments: every task, and the results page docs/results.md written from them
+if [ $# -eq 0 ]; then set -- all --results-md docs/results.md; fi
 exec lfd-experiment "$@" --out "${OUT:-results}"

@@ -1,7 +1,7 @@
 """lfd-experiment: the thesis' evaluation (section 4), reproduced in simulation, end to end.
 
     lfd-experiment {watering,drawing,orientation,all} [--out results] [--seed N] [--reuse]
-                   [--demos N] [--quick] [--no-realtime]
+                   [--demos N] [--quick] [--no-realtime] [--results-md PATH]
 
 For the robot tasks it starts ``lfd_sim``, ``lfd_recorder``, ``lfd_demonstrator``,
 ``lfd_learner``, ``lfd_playback`` and ``lfd_controller`` as processes on a private
@@ -64,6 +64,9 @@ def build_parser():
                    'stream through lfd_robot_adapter, with the tool calibrated by '
                    'lfd-ft-calibrate first -- the real arm\'s chain (lfd_sim also leaves '
                    'franka/ee_pose to the adapter)')
+    p.add_argument('--results-md', default=None, metavar='PATH',
+                   help='also write one results page with every task\'s tables, stamped '
+                   'with the commit and the machine (scripts/quickstart.sh: docs/results.md)')
     p.add_argument('--realtime-layout', choices=('auto', 'shared', 'split'), default='auto',
                    help='CPUs of the realtime check\'s 1 kHz pair: one core for both, the '
                    'other processes on the rest (shared, = auto, the default), or a core '
@@ -120,6 +123,12 @@ def _main(argv):
         summary[task] = metrics
     print(f'{PROG}: results in {os.path.abspath(args.out)}: '
           + ', '.join(f'{t}/report.md' for t in summary))
+    if args.results_md:
+        from lfd_ros.experiment.results_page import write_results_page
+        write_results_page(args.results_md, summary,
+                           ' '.join([PROG, *(sys.argv[1:] if argv is None else argv)]),
+                           args.out)
+        print(f'{PROG}: results page {os.path.abspath(args.results_md)}')
     return 0
 
 

@@ -329,12 +329,27 @@ def _row(name, m, sig):
             f"{m['f_n_mean_measured']:.2f} |")
 
 
+#: The head of the constraint tables (rows: :func:`_row`).
+TABLE_HEAD = ['| reproduction | normal-force error [N] | in-plane path error [mm] | contact '
+              'lost | mean normal force set / measured [N] |', '|---|---|---|---|---|']
+
+
+def constraint_tables(m):
+    """The Markdown tables of :func:`run_constraint`'s metrics ``m``: (tilted board,
+    wiping), each a list of lines, head and one row per reproduction."""
+    t, w = m['tilted'], m['wiping']
+    return (TABLE_HEAD + [_row('S in the board frame (ours)', t['tilted_S_surface'], t['sigma']),
+                          _row("S in base axes (the thesis')", t['tilted_S_base'], t['sigma'])],
+            TABLE_HEAD + [_row('S along the identified frame (ours)', w['wiping_S_identified'],
+                               w['sigma']),
+                          _row("S in base axes (the thesis')", w['wiping_S_base'], w['sigma'])])
+
+
 def constraint_markdown(m):
     """report.md of :func:`run_constraint`'s metrics."""
     t, w = m['tilted'], m['wiping']
     st, sw = t['sigma'], w['sigma']
-    head = ['| reproduction | normal-force error [N] | in-plane path error [mm] | contact '
-            'lost | mean normal force set / measured [N] |', '|---|---|---|---|---|']
+    tilted, wiping = constraint_tables(m)
     ident = t['identification']
     lines = [
         '# lfd-experiment: constraint frames', '',
@@ -343,9 +358,7 @@ def constraint_markdown(m):
         '', f"## Drawing demonstrated upright, reproduced on the board tilted "
         f"{t['board_tilt_deg'][0]:g}° about y and {t['board_tilt_deg'][1]:g}° about z", '',
         f"σ of the demonstrations: normal force {st.get('f_n', float('nan')):.3f} N, "
-        f"in-plane {1e3 * st.get('tangent', float('nan')):.2f} mm.", ''] + head + [
-        _row('S in the board frame (ours)', t['tilted_S_surface'], st),
-        _row("S in base axes (the thesis')", t['tilted_S_base'], st), '',
+        f"in-plane {1e3 * st.get('tangent', float('nan')):.2f} mm.", ''] + tilted + ['',
         '## Identification on demonstrations made on the tilted board', '',
         f"Identified normal within {ident['max_error_deg']:.2f}° of the board's over "
         f"{ident['contact_samples']} contact samples (95 %: {ident['p95_error_deg']:.2f}°); "
@@ -353,9 +366,7 @@ def constraint_markdown(m):
         'demonstration, no constraint elsewhere.', '',
         '## Wiping over the cylinder', '',
         f"σ of the demonstrations: normal force {sw.get('f_n', float('nan')):.3f} N, "
-        f"in-plane {1e3 * sw.get('tangent', float('nan')):.2f} mm.", ''] + head + [
-        _row('S along the identified frame (ours)', w['wiping_S_identified'], sw),
-        _row("S in base axes (the thesis')", w['wiping_S_base'], sw), '',
+        f"in-plane {1e3 * sw.get('tangent', float('nan')):.2f} mm.", ''] + wiping + ['',
         '## Figures', ''] + [f'![{k}]({v})' for k, v in (
             ('tilted', t.get('figure')), ('wiping', w.get('figure'))) if v]
     return '\n'.join(lines) + '\n'

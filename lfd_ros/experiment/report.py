@@ -20,7 +20,8 @@ from lfd_ros.core.evaluation import SIGMA_COLUMN, resample, rms, rms_sigma, trac
 from lfd_ros.experiment.plotting import _figure, euler_xyz
 from lfd_ros.tasks import Report, get_task, resolve
 
-__all__ = ['reproduction_errors', 'write_robot_report', 'run_orientation', 'report_spec']
+__all__ = ['reproduction_errors', 'write_robot_report', 'run_orientation', 'report_spec',
+           'rms_table', 'generalisation_sentence', 'orientation_table']
 
 #: Unit of each metric dimension (the task's Report.dims are some of these).
 UNITS = {'x': 'm', 'y': 'm', 'z': 'm', 'theta_x': 'rad', 'theta_y': 'rad', 'theta_z': 'rad',
@@ -314,9 +315,39 @@ def _constraint_markdown(cf):
             'force less its part along the motion, which is sliding friction).']
 
 
+def rms_table(task, m):
+    """The Markdown lines of ``task``'s RMS table: per dimension σ of the demonstrations
+    (ours, the thesis') and each variant's RMS tracking error from the metrics ``m``, with
+    the thesis' number beside each variant the thesis ran."""
+    th = report_spec(task).thesis
+    lines = ['| dimension | SD (ours) | SD (thesis) | ' + ' | '.join(
+                 f'{v} (ours) | {v} (thesis)' if v in th['variants'] else f'{v} (ours)'
+                 for v in m['variants']) + ' |',
+             '|---|---|---|' + ''.join('---|---|' if v in th['variants'] else '---|'
+                                       for v in m['variants'])]
+    for d in report_spec(task).dims:
+        row = [f'{d} [{UNITS[d]}]', _fmt(m['rms_sd'].get(d), d), _fmt(th['rms_sd'].get(d), d)]
+        for v, res in m['variants'].items():
+            row.append(_fmt(res['rms_err'].get(d), d))
+            if v in th['variants']:   # a thesis column only beside a variant the thesis ran
+                row.append(_fmt(th['variants'][v].get(d), d))
+        lines.append('| ' + ' | '.join(row) + ' |')
+    return lines
+
+
+def generalisation_sentence(task, g):
+    """The sentence on the generalised reproduction's final error (``g``: the metrics'
+    ``generalisation``) against the task's targets."""
+    gen = get_task(task).generalisation
+    text = gen.describe()
+    return (f'{text[0].upper()}{text[1:]}. Final error of the arm after τ + '
+            f'{g["settle_time_after_tau_s"]:.0f} s: **{1e3 * g["goal_error_m"]:.2f} mm** '
+            f'and **{g["goal_error_rad"]:.4f} rad** (target: {1e3 * gen.target_m:g} mm, '
+            f'{gen.target_rad:g} rad).')
+
+
 def _robot_markdown(exp, m, figs):
-    task, spec = exp.task, report_spec(exp.task)
-    dims, th = spec.dims, spec.thesis
+    task = exp.task
     lines = [f'# lfd-experiment: {task}', '',
              f'{m["n_demos"]} demonstrations by `lfd_demonstrator` in `lfd_sim` '
              f'(scene `{exp.scene}`, tool `{exp.tool}`), learned by `lfd_learner` '
@@ -330,30 +361,13 @@ def _robot_markdown(exp, m, figs):
                   'calibrated by `lfd-ft-calibrate` (' + (m.get('ft_calibration') or '?')
                   + '), and `lfd_robot_adapter` published the TCP pose and the compensated '
                   'wrench that the recorder, learner and controller used.', '']
-    lines += ['## RMS σ and RMS tracking error', '',
-             '| dimension | SD (ours) | SD (thesis) | ' + ' | '.join(
-                 f'{v} (ours) | {v} (thesis)' if v in th['variants'] else f'{v} (ours)'
-                 for v in m['variants']) + ' |',
-             '|---|---|---|' + ''.join('---|---|' if v in th['variants'] else '---|'
-                                       for v in m['variants'])]
-    for d in dims:
-        row = [f'{d} [{UNITS[d]}]', _fmt(m['rms_sd'].get(d), d), _fmt(th['rms_sd'].get(d), d)]
-        for v, res in m['variants'].items():
-            row.append(_fmt(res['rms_err'].get(d), d))
-            if v in th['variants']:   # a thesis column only beside a variant the thesis ran
-                row.append(_fmt(th['variants'][v].get(d), d))
-        lines.append('| ' + ' | '.join(row) + ' |')
+    lines += ['## RMS σ and RMS tracking error', ''] + rms_table(task, m)
     lines += ['', '### What the numbers say', '']
     lines += _verdicts(exp, m)
     lines += _constraint_markdown(m.get('constraint_frame'))
     if m['generalisation']:
-        g, gen = m['generalisation'], get_task(task).generalisation
-        text = gen.describe()
         lines += ['', '## Generalisation (4.2.3, Fig. 9)', '',
-                  f'{text[0].upper()}{text[1:]}. Final error of the arm after τ + '
-                  f'{g["settle_time_after_tau_s"]:.0f} s: **{1e3 * g["goal_error_m"]:.2f} mm** '
-                  f'and **{g["goal_error_rad"]:.4f} rad** (target: {1e3 * gen.target_m:g} mm, '
-                  f'{gen.target_rad:g} rad).']
+                  generalisation_sentence(task, m['generalisation'])]
     c = m['controller']
     if c.get('period_mean_ms') is not None:
         lines += ['', '## Controller timing', '',
@@ -475,11 +489,17 @@ def _orientation_markdown(metrics):
              'counter-clockwise, 20 s at 100 Hz, recorded with w ≥ 0 so its sign jumps, tiny '
              'axis noise so the 2π singularity is real), reproduced by the orientation DMP '
              'with all corrections of 3.4.3 and with each one off (for the goal flip, the '
-             'reproduction goal is given with the opposite sign, as in the thesis).', '',
-             '| variant | max deviation [rad] | RMS deviation [rad] |', '|---|---|---|']
-    lines += [f'| {k} | {r["max_dev_rad"]:.4f} | {r["rms_dev_rad"]:.4f} |' for k, r in v.items()]
+             'reproduction goal is given with the opposite sign, as in the thesis).', '']
+    lines += orientation_table(metrics)
     lines += ['', _orientation_summary(v, theta), '', '![fig5](fig5_orientation.png)']
     return '\n'.join(lines) + '\n'
+
+
+def orientation_table(metrics):
+    """The Markdown lines of the Fig. 5 table: each variant's max and RMS deviation."""
+    return ['| variant | max deviation [rad] | RMS deviation [rad] |', '|---|---|---|'] + [
+        f'| {k} | {r["max_dev_rad"]:.4f} | {r["rms_dev_rad"]:.4f} |'
+        for k, r in metrics['variants'].items()]
 
 
 def _orientation_summary(v, theta):
