@@ -125,6 +125,8 @@ def test_results_page_is_stamped_and_holds_the_reports_numbers():
     drw, m_drw = _robot_exp('drawing', {'K_var_ff': {'y': 0.0032, 'z': 0.0043, 'f_x': 4.37},
                                         'K_var_fb': {'y': 0.0014, 'z': 0.0012, 'f_x': 0.31}},
                             {'y': 0.0030, 'z': 0.0077, 'f_x': 0.51})
+    m_wat['generalisation'] = {'goal_error_m': 0.00058, 'goal_error_rad': 0.0023,
+                               'settle_time_after_tau_s': 8.0}
     orient = _orientation_metrics(0.021)
     summary = {'watering': m_wat, 'drawing': m_drw, 'orientation': orient,
                'constraint': _constraint_metrics()}
@@ -152,6 +154,8 @@ def test_results_page_is_stamped_and_holds_the_reports_numbers():
     assert '| all | 0.0210 | 0.0042 |' in page
     assert '| S in the board frame (ours) | 0.275 (0.54 σ) | 2.31 (0.28 σ) | 1.7 % |' in page
     assert 'within 2.03° of the board' in page
+    assert '**0.58 mm** and **0.0023 rad**' in page        # the generalisation, as reported
+    assert '**0.58 mm** and **0.0023 rad**' in _robot_markdown(wat, m_wat, {})
 
 
 def test_commit_stamp_in_and_out_of_git(tmp_path):
