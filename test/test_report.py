@@ -101,7 +101,8 @@ def _constraint_metrics():
            'f_n_mean_set': 5.0, 'f_n_mean_measured': 4.9}
     bad = dict(row, f_n=1.155, tangent=0.01019, contact_lost=0.02)
     return {'task': 'constraint',
-            'tilted': {'board_tilt_deg': [30.0, 20.0], 'sigma': {'f_n': 0.508, 'tangent': 0.00831},
+            'tilted': {'board_tilt_deg': [30.0, 20.0],
+                       'sigma': {'f_n': 0.508, 'tangent': 0.00831},
                        'tilted_S_surface': row, 'tilted_S_base': bad,
                        'identification': {'max_error_deg': 2.03, 'p95_error_deg': 1.96,
                                           'contact_samples': 502, 'contact_fraction': 0.7}},

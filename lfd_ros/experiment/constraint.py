@@ -338,11 +338,11 @@ def constraint_tables(m):
     """The Markdown tables of :func:`run_constraint`'s metrics ``m``: (tilted board,
     wiping), each a list of lines, head and one row per reproduction."""
     t, w = m['tilted'], m['wiping']
-    return (TABLE_HEAD + [_row('S in the board frame (ours)', t['tilted_S_surface'], t['sigma']),
-                          _row("S in base axes (the thesis')", t['tilted_S_base'], t['sigma'])],
-            TABLE_HEAD + [_row('S along the identified frame (ours)', w['wiping_S_identified'],
-                               w['sigma']),
-                          _row("S in base axes (the thesis')", w['wiping_S_base'], w['sigma'])])
+    tilted = [_row('S in the board frame (ours)', t['tilted_S_surface'], t['sigma']),
+              _row("S in base axes (the thesis')", t['tilted_S_base'], t['sigma'])]
+    wiping = [_row('S along the identified frame (ours)', w['wiping_S_identified'], w['sigma']),
+              _row("S in base axes (the thesis')", w['wiping_S_base'], w['sigma'])]
+    return TABLE_HEAD + tilted, TABLE_HEAD + wiping
 
 
 def constraint_markdown(m):
