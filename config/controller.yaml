@@ -1,6 +1,6 @@
 # lfd_controller: the 1 kHz hybrid force / variable-impedance torque controller node.
 # Every parameter of node "controller" with its default and description, generated from
-# the schema (lfd_ros.nodes.controller.PARAMS; the control law's from
+# the schema (lfd_ros.nodes.controller_params.PARAMS; the control law's from
 # lfd_ros.core.control.config.LawConfig): do not edit here. To change a default, edit the
 # schema and run `python -m lfd_ros.ros.parameters` (test/test_parameters.py checks that
 # the two agree). The node does not need this file: pass a params file with only the

@@ -148,8 +148,8 @@ def test_controller_overlays_change_only_what_they_set():
     try:
         for name, spec in PARAMS.items():
             want = overlay.get(name, spec.default)
-            assert node.p[name] == pytest.approx(want) if isinstance(want, (float, list)) \
-                else node.p[name] == want, name
+            assert node.params[name] == pytest.approx(want) if isinstance(want, (float, list)) \
+                else node.params[name] == want, name
         law = node.law
         assert law.fric_sign == 'reference'                          # the drawing overlay
         np.testing.assert_array_equal(law.force_pi.kp, [1.5, 0, 0, 0, 0, 0])

@@ -247,7 +247,7 @@ class HybridForceImpedanceLaw:
         self.acceleration_feedforward = cfg.acceleration_feedforward
         self.n = n
         self.s = selection_matrix(selection)
-        self.p = 1.0 - self.s
+        self.impedance_axes = 1.0 - self.s   # 1 - S: the impedance-controlled axes
         self.k = stiffness_matrix(cfg.stiffness)      # reached stiffness, constraint frame
         self.k_initial = self.k.copy()                  # base axes
         # the constraint frame (w, x, y, z), read by every tick (also through bind(): a
@@ -325,7 +325,7 @@ class HybridForceImpedanceLaw:
         self._ac_c = np.zeros(6)
         self._fmeas = self.force_filter.y      # measured wrench of the tick, constraint frame
         self._kp = np.zeros((6, 6))
-        self._pp = np.outer(self.p, self.p)
+        self._pp = np.outer(self.impedance_axes, self.impedance_axes)
         self.damping = np.zeros((6, 6))   # last D (6,6), diagnostics
         if backend not in ('auto', 'c', 'numpy'):
             raise ValueError(f"backend must be 'auto', 'c' or 'numpy', got {backend!r}")
@@ -354,8 +354,8 @@ class HybridForceImpedanceLaw:
     # -- configuration ------------------------------------------------------------------
     def set_selection(self, selection):
         self.s[:] = selection_matrix(selection)
-        self.p[:] = 1.0 - self.s
-        self._pp[:] = np.outer(self.p, self.p)
+        self.impedance_axes[:] = 1.0 - self.s
+        self._pp[:] = np.outer(self.impedance_axes, self.impedance_axes)
         self.force_pi.reset()
         self.force_filter.reset()   # it only runs while an axis is selected: may be stale
         self._sync_config()
@@ -633,7 +633,7 @@ class HybridForceImpedanceLaw:
                 twist_d = np.dot(r6t, twist_d, out=self._tw_c)
             if accel_d is not None:
                 accel_d = np.dot(r6t, accel_d, out=self._ac_c)
-        err *= self.p
+        err *= self.impedance_axes
         np.dot(jacobian, dq, out=vel)             # the TCP twist J dq
         if changed:
             # the frame rotated since the last tick: the spring k (constraint frame) turned
@@ -643,7 +643,7 @@ class HybridForceImpedanceLaw:
                 e_old[:] = self._err_b
             else:
                 np.dot(frame_rotation(prev, out=self._r6_prev).T, self._err_b, out=e_old)
-            e_old *= self.p
+            e_old *= self.impedance_axes
             self.last.frame_scale = self.tank.reframe(
                 self.k, 0.5 * float(e_old @ (self.k @ e_old)), 0.5 * float(err @ (self.k @ err)))
             self._frame_prev[:] = frame
@@ -671,7 +671,7 @@ class HybridForceImpedanceLaw:
             # but the wrench it takes has all six components; Lambda couples the axes, so
             # the S-axis part (e.g. Lambda_xy a_y) is what keeps the force axis from being
             # accelerated by the motion (operational-space decoupling, Khatib 1987)
-            np.multiply(self.p, accel_d, out=self._ff)
+            np.multiply(self.impedance_axes, accel_d, out=self._ff)
             w += lam @ self._ff
         self.tank.harvest(dt * float(vel @ (d @ vel)))
         # (26): force feedback on S axes (measured wrench low-pass filtered)
@@ -711,7 +711,7 @@ class HybridForceImpedanceLaw:
                 if twist_d is None:
                     v[:] = 0.0
                 else:
-                    np.multiply(self.p, twist_d, out=v)
+                    np.multiply(self.impedance_axes, twist_d, out=v)
                 if self.fric_approach and self.s.any():
                     v += self._approach_velocity(wrench_d)
                 np.dot(lam, v, out=self._lam_v)
