@@ -730,21 +730,34 @@ static PyObject *layout(PyObject *self, PyObject *unused)
 {
     (void)self;
     (void)unused;
+    /* the positional arrays of compute() / Workspace(), from the ARGS table */
+    PyObject *args = PyTuple_New(A_N);
+    if (!args)
+        return NULL;
+    for (int i = 0; i < A_N; i++) {
+        PyObject *name = PyUnicode_FromString(ARGS[i].name);
+        if (!name) {
+            Py_DECREF(args);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(args, i, name);
+    }
     return Py_BuildValue(
-        "{s:(sssssssssssssssss),s:(ssssssss),s:(ssss)}",
+        "{s:(sssssssssssssssss),s:(ssssssss),s:(ssss),s:N}",
         "cfg", "zeta", "cutoff", "rate", "fric_eps", "fric_vel_eps", "tank_max", "tank_min",
         "regularization", "coriolis", "gravity", "reference_velocity_damping",
         "acceleration_feedforward", "friction_approach", "friction_mode", "any_s",
         "any_friction", "end",
         "sc", "tank", "filter_initialized", "has_prev", "freeze", "tank_fraction",
         "n_limited", "tank_scaled", "frame_scale",
-        "friction_modes", "torque", "velocity", "reference", "blend");
+        "friction_modes", "torque", "velocity", "reference", "blend", "args", args);
 }
 
 static PyMethodDef methods[] = {
     {"compute", (PyCFunction)(void (*)(void))compute, METH_FASTCALL,
      "One tick of HybridForceImpedanceLaw (see lfd_ros/core/control/_fastlaw.c)."},
-    {"layout", layout, METH_NOARGS, "Names of the cfg / sc slots, in order."},
+    {"layout", layout, METH_NOARGS,
+     "Names of the cfg / sc slots, the friction modes and compute()'s arrays, in order."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,131 +1,31 @@
 """Hybrid force / variable-impedance Cartesian torque control law (thesis 3.5-3.6, (22)-(27)).
 
-Pure numpy: the caller (``controller_node``, or a test with Pinocchio as the plant) passes
+Pure numpy: the caller (``lfd_controller``, or a test with Pinocchio as the plant) passes
 the robot's Jacobian, mass matrix and non-linear terms as arrays; nothing here imports
 rclpy, MuJoCo or Pinocchio. The law's pure terms are in :mod:`lfd_ros.core.control.terms`,
 its small stateful pieces in :mod:`lfd_ros.core.control.components` (both importable from
-here); this module holds the law itself and the reasons for its design.
+here); this module holds the law itself.
 
-The law, in this package's sign convention (SPEC.md: every wrench is the wrench the *tool
-exerts on the environment*, so the thesis' minus signs of (23), (25), (26) disappear)::
+The law, in this package's sign convention (every wrench is the wrench the *tool exerts
+on the environment*, so the thesis' minus signs of (23), (25), (26) disappear)::
 
     tau = J^T [ (I - S) F_imp + S F_f ] + N^T tau_0 + tau_comp + tau_fr         (25)
     F_imp = [ K_p (x_d - x) ; K_o r(q_d * conj(q)) ] - D(K, Lambda) J dq        (24)
-          (tracking form, default: ... + D (V_d - J dq) + Lambda(q) A_d, see below)
+          (tracking form, default: ... + D (V_d - J dq) + Lambda(q) A_d)
     F_f   = F_d + K_P (F_d - F_m) + K_I int (F_d - F_m) dt  - D_f J dq          (26)
     tau_0 = K_n (q_n - q) - D_n N dq,   N^T = I - J^T Lambda J M^-1,  N dq = dq - J# J dq
 
-Design decisions (each says *why*):
-
-Orientation error
-    ``r = 2 log(q_d * conj(q))`` with the shortest-arc sign flip, i.e. the *rotation
-    vector* [rad] of the rotation from the current to the desired orientation, in base
-    axes (left product). (24) writes ``log(.)`` (the half-angle vector); with the full
-    rotation vector the rotational stiffness keeps its unit Nm/rad and the thesis'
-    K^O values (3..15 Nm/rad) mean what they say.
-Damping ("double diagonalisation", Albu-Schaeffer et al. 2003)
-    The linearised closed loop is ``Lambda(q) e'' + D e' + K e = 0`` with the task-space
-    inertia ``Lambda = (J M^-1 J^T)^-1``, which on a Panda is far from diagonal and
-    changes with q. With ``Lambda = L L^T`` (any factor), ``D = 2 zeta L sqrt(L^-1 K L^-T) L^T``
-    makes every modal coordinate of that loop exactly critically damped (zeta = 1) at the
-    current q, for a full symmetric K. The simpler ``2 zeta sqrt(K_ii Lambda_ii)`` ignores
-    the translation/rotation coupling in Lambda and over/under-damps the coupled modes.
-    It costs one Cholesky, one 6x6 inverse and one 6x6 eigh per tick.
-Tracking a moving reference (Ott's Cartesian impedance tracking)
-    (24) damps the *absolute* TCP twist, so a reference moving at V_d is followed with a
-    lag of about ``K^-1 D V_d`` (with critical damping ``2 sqrt(Lambda/K) V_d``: ~1.4 cm
-    at 0.1 m/s and 600 N/m, ~0.06 rad at 0.5 rad/s and 15 Nm/rad). With
-    ``reference_velocity_damping`` the damper acts on the twist *error* ``V_d - J dq``,
-    and with ``acceleration_feedforward`` ``Lambda(q) (I - S) A_d`` is added (the Coriolis
-    part of the task-space feed-forward is ignored): the damping on the impedance axes
-    only, the acceleration of the impedance axes with all six wrench components, so that
-    the inertial coupling in Lambda does not accelerate the force-controlled axes. V_d,
-    A_d (twist and its derivative of the rendered reference, base axes: linear velocity
-    [m/s], angular velocity [rad/s]) come from :class:`lfd_ros.core.control.setpoints.SetpointTrack`.
-    With the
-    reference at rest (V_d = A_d = 0) the law is exactly (24). Passivity: the tracking
-    terms ``D V_d + Lambda A_d`` are an external input, so with a *moving* reference the
-    loop is not passive with respect to the reference (the standard situation of tracking
-    control); they vanish when the reference is at rest, where the passivity argument
-    below holds unchanged. The tank keeps harvesting ``dt v^T D v`` of the damper as
-    before (thesis-literal: both flags false).
-Passivity of stiffness changes: an energy tank (Ferraguti et al. 2013)
-    Raising K by dK while the spring is stretched by e injects ``0.5 e^T dK e`` into the
-    loop; a variable-stiffness schedule can pump energy (the thesis lists its missing
-    stability guarantee as a limitation). A rate limit on K only bounds this injection
-    per second, it does not bound it in total. The tank stores the energy the damper
-    dissipates (``dt * v^T D v``, capped at ``tank_max``) and each stiffness increase must
-    be paid from it; when the tank cannot pay, the change is scaled down so the tank
-    stays at ``tank_min``. Decreases refund the released spring energy. Hence the energy
-    of robot + springs + tank never grows through stiffness changes, whatever schedule
-    the playback sends; when the error is small (normal tracking) changes cost ~nothing
-    and pass unmodified.
-Null space (dynamically consistent)
-    ``N^T = I - J^T J#^T`` with ``J# = M^-1 J^T Lambda``: the posture torque produces no
-    task-space acceleration and no task-space force in statics (``J#^T N^T = 0``), so it
-    does not disturb the force-controlled axis; the simple pseudo-inverse would leak the
-    posture torque into the contact force. The posture damper acts on the null-space
-    velocity ``N dq`` only: ``-N^T D_n N dq`` never produces power, whereas the projected
-    ``-N^T D_n dq`` can feed energy into the task-space motion (seen in the passivity test).
-Force axes
-    The force-controlled axes get no spring, but optional damping ``D_f`` (default 0, as
-    (25)): without it the arm accelerates freely along S until contact. The PI terms of
-    (26) act only on axes in contact (``|F_m| >= contact_threshold``) and the integral is
-    clamped and frozen while the torque saturates (:class:`ForcePI`), so the approach is
-    driven by ``F_d`` alone and the arm does not hit the surface with a wound-up force.
-    The measured wrench is first-order low-pass filtered before the feedback.
-Joint friction feed-forward (optional)
-    ``tau_fr = s (F_c tanh(tau_c / tau_eps) + F_v dq)`` with the identified Coulomb /
-    viscous joint friction, where ``tau_c = J^T W + N^T tau_0`` is the torque the law asks
-    for beyond the rigid-body compensation. It stands in for the friction compensation a
-    Franka does inside its joint torque loop (libfranka torques are "without gravity and
-    friction"); without it the simulated Coulomb friction leaves millimetres of a step
-    response's error. Its Coulomb part follows the *commanded* torque (and, with
-    ``friction_sign`` 'blend', the reference's joint velocity), not the measured
-    velocity: at rest with zero error it is zero (stiction holds the pose), and it never
-    acts as negative damping (a smooth velocity sign with a steep slope does, and made
-    the hold drift in the simulation). With ``s < 1`` its power ``s F_c |dq|`` stays below the
-    friction's dissipation ``F_c |dq|``, so passivity holds if F_c is not overestimated;
-    ``s = 0`` on an arm that compensates its friction itself.
-Constraint frame (S in a rotated frame)
-    S selects axes of the *constraint frame* ``R_c`` (rotation base-from-constraint,
-    :meth:`HybridForceImpedanceLaw.set_frame`; identity = base axes), i.e. in base axes
-    ``S_base = R6 S R6^T``, ``R6 = blockdiag(R_c, R_c)``. Implemented by running the
-    unchanged law on its inputs expressed in that frame -- Jacobian rows ``R6^T J``, pose
-    error, reference twist and acceleration, desired and measured wrench ``R6^T w``,
-    requested stiffness ``R6^T K R6`` -- so that ``tau = (R6^T J)^T W_c = J^T R6 W_c``
-    maps the constraint-frame wrench back by itself. Chosen over building projections
-    from ``S_base``: every term stays in one frame where S is diagonal, so the force and
-    impedance parts stay consistent without new algebra -- the per-axis gains, limits,
-    thresholds of the force PI, D_f, the approach, the masking of K and D all keep their
-    per-axis meaning, now per constraint axis -- while Lambda, the critical damping, the
-    null space and J# transform covariantly (``Lambda_c = R6^T Lambda R6``, ``D_c = R6^T
-    D R6``, ``J_c^T Lambda_c J_c = J^T Lambda J``), so nothing else changes; the C port
-    needs only the rotations at its inputs. Conventions: the pose, wrench and stiffness
-    setpoints and the measured wrench stay in base axes (their messages' frame); the
-    law's own state is in the constraint frame: the stiffness ``k`` it has reached, the
-    damping ``D`` (diagnostics) and the force PI integral, which therefore *rotates with
-    the frame*: it holds the bias along a constraint axis (the contact normal), which is
-    what it integrated, and its per-axis clamp and contact gating keep acting per
-    constraint axis. The measured wrench is low-pass filtered in base axes and then
-    rotated (a rotation of the frame is not a signal to smooth). A selection change
-    keeps its behaviour (integral and filter reset, see :meth:`set_selection`); a frame
-    change resets nothing.
-    Passivity: the spring ``k`` is attached to the frame, so a rotation of the frame
-    changes the effective base-axes stiffness ``R6 k R6^T`` at the same pose; the tank
-    pays the spring-energy change ``0.5 e_new^T k e_new - 0.5 e_old^T k e_old`` (the
-    current elongation seen in the new and in the previous frame) as it pays a stiffness
-    change, and when it cannot, the spring is softened until it can
-    (:meth:`EnergyTank.reframe`), then the requested stiffness is reached through the
-    tank as before. The identity frame skips every rotation: the base-axes law is bit for
-    bit the same.
-Safety
-    Per-joint torque rate limit (``rate * dt``) and then magnitude saturation; a
-    non-finite input or result never reaches the output: the command falls back to the
-    gravity torque (then to the previous command, then to zero) and is counted.
+Quantities: joint positions [rad], velocities [rad/s], torques [Nm]; poses in base axes
+[m] with quaternions (w, x, y, z); twists [m/s, rad/s]; wrenches [N, Nm]; stiffness (6, 6)
+[N/m, Nm/rad]; S (6,) flags of the constraint frame R_c (``S_base = R6 S R6^T``, R6 =
+blockdiag(R_c, R_c)); the orientation error r is the rotation vector ``2 log(q_d
+conj(q))`` [rad]; D is the double-diagonalisation critical damping of the task-space
+inertia ``Lambda = (J M^-1 J^T)^-1``; stiffness increases are paid from an energy tank
+(passivity). The design and the reasons for it: docs/controller.md ("The law").
 """
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 
@@ -142,13 +42,75 @@ try:   # the compiled tick (lfd_ros/core/control/_fastlaw.c), built by setup.py 
 except ImportError:   # pragma: no cover - a build without the extension: numpy reference
     _fastlaw = None
 
+# The compiled tick's slots, by name, in the order this module fills them; checked against
+# _fastlaw.layout() at import (_checked_backend). CFG: scalar configuration (_sync_config);
+# SC: scalar state exchanged each tick; ARGS: the arrays of _fastlaw.compute() / Workspace
+# (then dt): the law's state (_ARG_HEAD), the tick's inputs (those of compute() from q to
+# accel_d), the output torque.
+CFG_SLOTS = ('zeta', 'cutoff', 'rate', 'fric_eps', 'fric_vel_eps', 'tank_max', 'tank_min',
+             'regularization', 'coriolis', 'gravity', 'reference_velocity_damping',
+             'acceleration_feedforward', 'friction_approach', 'friction_mode', 'any_s',
+             'any_friction')
+SC_SLOTS = ('tank', 'filter_initialized', 'has_prev', 'freeze', 'tank_fraction', 'n_limited',
+            'tank_scaled', 'frame_scale')
+FRICTION_MODES = ('torque', 'velocity', 'reference', 'blend')
+_ARG_HEAD = ('cfg', 'sc', 'selection', 'force_damping', 'kp', 'ki', 'integral_limit',
+             'contact_threshold', 'kn', 'dn', 'q_null', 'torque_limits', 'fric_c', 'fric_v',
+             'approach_speed', 'df_floor', 'k', 'integral', 'filter_y', 'tau_prev', 'damping',
+             'frame', 'frame_prev')
+_ARG_INPUTS = ('q', 'dq', 'jacobian', 'mass_matrix', 'nonlinear', 'gravity', 'position',
+               'quaternion', 'position_d', 'quaternion_d', 'wrench_d', 'stiffness_d',
+               'wrench_meas', 'twist_d', 'accel_d')
+ARG_SLOTS = _ARG_HEAD + _ARG_INPUTS + ('tau_out',)
+_N_IN = len(_ARG_INPUTS)        # compute()'s inputs, then dt (the slot after them)
+(_SC_TANK, _SC_FILTER_INITIALIZED, _SC_HAS_PREV, _SC_FREEZE, _SC_TANK_FRACTION,
+ _SC_N_LIMITED, _SC_TANK_SCALED, _SC_FRAME_SCALE) = (SC_SLOTS.index(name) for name in (
+     'tank', 'filter_initialized', 'has_prev', 'freeze', 'tank_fraction', 'n_limited',
+     'tank_scaled', 'frame_scale'))
+
+
+def layout_mismatch(layout):
+    """None if ``layout`` (``_fastlaw.layout()``) has the slots this module fills, in its
+    order; else a message naming the first slot that differs."""
+    expected = {'cfg': CFG_SLOTS + ('end',), 'sc': SC_SLOTS, 'friction_modes': FRICTION_MODES,
+                'args': ARG_SLOTS}
+    for key, ours in expected.items():
+        theirs = tuple(layout.get(key, ()))
+        for i in range(max(len(ours), len(theirs))):
+            a = ours[i] if i < len(ours) else '(none)'
+            b = theirs[i] if i < len(theirs) else '(none)'
+            if a != b:
+                return (f'{key} slot {i}: law.py fills {a!r}, _fastlaw.c has {b!r} '
+                        f'(rebuild the extension or update law.py\'s slot tables)')
+    return None
+
+
+def _checked_backend(module):
+    """``module`` (the compiled tick) if its layout() matches this module's slots, else
+    None with a warning naming the slot (the numpy law is then used)."""
+    if module is None:
+        return None
+    why = layout_mismatch(module.layout())
+    if why is None:
+        return module
+    global FAST_REFUSED
+    FAST_REFUSED = f'lfd_ros.core.control._fastlaw refused: {why}'
+    warnings.warn(FAST_REFUSED + '; using the numpy law', RuntimeWarning, stacklevel=2)
+    return None
+
+
+#: Why the compiled tick was refused at import ('' = it was not).
+FAST_REFUSED = ''
+_fastlaw = _checked_backend(_fastlaw)
+
 # the terms and the stateful pieces are importable from here too (one import for a caller)
 __all__ = [
     'TORQUE_LIMITS_PANDA',
     'orientation_error', 'task_space_inertia', 'critical_damping', 'nullspace_torque',
     'limit_torque', 'stiffness_matrix', 'selection_matrix', 'frame_rotation',
     'LowPassFilter', 'ForcePI', 'EnergyTank', 'ControlOutput', 'HybridForceImpedanceLaw',
-    'LawConfig', 'FAST_BACKEND',
+    'LawConfig', 'FAST_BACKEND', 'FAST_REFUSED', 'CFG_SLOTS', 'SC_SLOTS', 'ARG_SLOTS',
+    'FRICTION_MODES', 'layout_mismatch',
 ]
 
 #: True when the compiled tick (``lfd_ros.core.control._fastlaw``) is available.
@@ -201,7 +163,7 @@ class HybridForceImpedanceLaw:
     backend : {'auto', 'c', 'numpy'}
         ``'numpy'``: this module's code, the reference. ``'c'``: the compiled port
         (``lfd_ros/core/control/_fastlaw.c``, 7 joints only), checked against the reference in the
-        tests; many times faster per tick (README). ``'auto'``: ``'c'`` where it is built and
+        tests; many times faster per tick (docs/controller.md, "The compiled tick"). ``'auto'``: ``'c'`` where it is built and
         ``n_joints == 7``.
     **changes
         Fields of :class:`LawConfig` to change (``stiffness=[...]``, ``force_kp=...``).
@@ -228,7 +190,7 @@ class HybridForceImpedanceLaw:
     the tracking error during motion and can destabilise a low-stiffness reproduction).
     ``friction_approach``: with 'reference' or 'blend', also along the approach of a force
     axis out of contact (:meth:`_approach_velocity`). ``reference_velocity_damping`` and
-    ``acceleration_feedforward``: the tracking form of (24), see the module docstring.
+    ``acceleration_feedforward``: the tracking form of (24) (docs/controller.md).
     """
 
     def __init__(self, config=None, *, n_joints=7, selection=(0, 0, 0, 0, 0, 0),
@@ -330,25 +292,24 @@ class HybridForceImpedanceLaw:
         if backend not in ('auto', 'c', 'numpy'):
             raise ValueError(f"backend must be 'auto', 'c' or 'numpy', got {backend!r}")
         if backend == 'c' and (_fastlaw is None or n != 7):
-            raise ValueError('backend c: ' + ('lfd_ros.core.control._fastlaw is not built (reinstall '
-                                              'with a C compiler)' if _fastlaw is None
-                                              else f'7 joints only, got {n}'))
+            raise ValueError('backend c: ' + (f'7 joints only, got {n}' if _fastlaw else
+                                              FAST_REFUSED or 'lfd_ros.core.control._fastlaw '
+                                              'is not built (reinstall with a C compiler)'))
         self._fast = _fastlaw if backend != 'numpy' and n == 7 else None
         self.backend = 'c' if self._fast is not None else 'numpy'
-        self._sc = np.zeros(8)                 # scalar state slots of _fastlaw (layout())
+        self._sc = np.zeros(len(SC_SLOTS))     # scalar state slots of _fastlaw (SC_SLOTS)
         self._ws = None                        # _fastlaw.Workspace of bind()
-        self._cfg = np.zeros(16)               # scalar configuration slots of _fastlaw
+        self._cfg = np.zeros(len(CFG_SLOTS))   # scalar configuration slots (CFG_SLOTS)
         self._sync_config()
 
     def _sync_config(self):
-        """Scalar configuration of the compiled tick, in the order of ``_fastlaw.layout()``."""
-        modes = ('torque', 'velocity', 'reference', 'blend')
+        """Scalar configuration of the compiled tick, in the order of :data:`CFG_SLOTS`."""
         self._cfg[:] = (self.zeta, self.force_filter.cutoff, self.torque_rate_limit,
                         self.fric_eps, self.fric_velocity_eps, self.tank.maximum,
                         self.tank.minimum, self.regularization, self.coriolis_compensation,
                         self.gravity_compensation, self.reference_velocity_damping,
                         self.acceleration_feedforward, self.fric_approach,
-                        modes.index(self.fric_sign), bool(self.s.any()),
+                        FRICTION_MODES.index(self.fric_sign), bool(self.s.any()),
                         bool(self.fric_c.any() or self.fric_v.any()))
 
     # -- configuration ------------------------------------------------------------------
@@ -366,7 +327,7 @@ class HybridForceImpedanceLaw:
 
         Takes effect at the next tick, resets nothing: the force integral stays attached
         to the constraint axes (it rotates with the frame) and the tank pays for the
-        rotation of the spring (module docstring). A 1 kHz caller may instead write a
+        rotation of the spring (docs/controller.md, "Constraint frame"). A 1 kHz caller may instead write a
         unit quaternion into :attr:`frame` in place (what lfd_controller does with its
         rendered frame; the compiled tick reads that array).
         """
@@ -505,24 +466,37 @@ class HybridForceImpedanceLaw:
         Returns False (nothing bound) without the compiled backend."""
         if self._fast is None:
             return False
-        pi = self.force_pi
-        self._ws = self._fast.Workspace(
-            self._cfg, self._sc, self.s, self.force_damping, pi.kp, pi.ki, pi.integral_limit,
-            pi.contact_threshold, self.kn, self.dn, self.q_null, self.torque_limits,
-            self.fric_c, self.fric_v, self.approach_speed, self._df_floor, self.k,
-            pi.integral, self.force_filter.y, self.tau_prev, self.damping, self.frame,
-            self._frame_prev, q, dq, jacobian,
-            mass_matrix, nonlinear, gravity, position, quaternion, position_d, quaternion_d,
-            wrench_d, stiffness_d, wrench_meas, twist_d, accel_d, self.tau)
+        inputs = dict(q=q, dq=dq, jacobian=jacobian, mass_matrix=mass_matrix,
+                      nonlinear=nonlinear, gravity=gravity, position=position,
+                      quaternion=quaternion, position_d=position_d, quaternion_d=quaternion_d,
+                      wrench_d=wrench_d, stiffness_d=stiffness_d, wrench_meas=wrench_meas,
+                      twist_d=twist_d, accel_d=accel_d)
+        self._ws = self._fast.Workspace(*self._state_arrays(),
+                                        *(inputs[name] for name in _ARG_INPUTS), self.tau)
         self._bound_gravity = gravity
         return True
+
+    def _state_arrays(self):
+        """The law's arrays of the compiled tick's arguments, in :data:`ARG_SLOTS` order."""
+        pi = self.force_pi
+        named = {'cfg': self._cfg, 'sc': self._sc, 'selection': self.s,
+                 'force_damping': self.force_damping, 'kp': pi.kp, 'ki': pi.ki,
+                 'integral_limit': pi.integral_limit, 'contact_threshold': pi.contact_threshold,
+                 'kn': self.kn, 'dn': self.dn, 'q_null': self.q_null,
+                 'torque_limits': self.torque_limits, 'fric_c': self.fric_c,
+                 'fric_v': self.fric_v, 'approach_speed': self.approach_speed,
+                 'df_floor': self._df_floor, 'k': self.k, 'integral': pi.integral,
+                 'filter_y': self.force_filter.y, 'tau_prev': self.tau_prev,
+                 'damping': self.damping, 'frame': self.frame, 'frame_prev': self._frame_prev}
+        return tuple(named[name] for name in _ARG_HEAD)
 
     def compute_bound(self, dt, use_twist=True, use_accel=True):
         """:meth:`compute` on the arrays given to :meth:`bind` (``use_twist`` /
         ``use_accel`` False: as if ``twist_d`` / ``accel_d`` were None)."""
         self.last.nonfinite = False
         sc, tank, filt, last = self._sc, self.tank, self.force_filter, self.last
-        sc[0], sc[1], sc[2], sc[3] = tank.energy, filt.initialized, self.has_prev, last.saturated
+        sc[_SC_TANK], sc[_SC_FILTER_INITIALIZED] = tank.energy, filt.initialized
+        sc[_SC_HAS_PREV], sc[_SC_FREEZE] = self.has_prev, last.saturated
         status = self._ws.compute(dt, use_twist, use_accel)
         if self._after_fast(status):
             return self.tau
@@ -531,37 +505,31 @@ class HybridForceImpedanceLaw:
     def _compute_fast(self, *args):
         """The tick in ``lfd_ros.core.control._fastlaw``; True if it produced the (limited) torque."""
         sc, tank, filt, last = self._sc, self.tank, self.force_filter, self.last
-        sc[0], sc[1], sc[2], sc[3] = tank.energy, filt.initialized, self.has_prev, last.saturated
-        pi = self.force_pi
-        head = (self._cfg, sc, self.s, self.force_damping, pi.kp, pi.ki, pi.integral_limit,
-                pi.contact_threshold, self.kn, self.dn, self.q_null, self.torque_limits,
-                self.fric_c, self.fric_v, self.approach_speed, self._df_floor, self.k,
-                pi.integral, filt.y, self.tau_prev, self.damping, self.frame,
-                self._frame_prev)
-        tail = list(args)
-        tail[15] = float(tail[15])                                    # dt
+        sc[_SC_TANK], sc[_SC_FILTER_INITIALIZED] = tank.energy, filt.initialized
+        sc[_SC_HAS_PREV], sc[_SC_FREEZE] = self.has_prev, last.saturated
+        head = self._state_arrays()
+        inputs, dt = list(args[:_N_IN]), float(args[_N_IN])            # ARG_SLOTS order
         try:
-            status = self._fast.compute(*head, *tail[:15], self.tau, tail[15])
+            status = self._fast.compute(*head, *inputs, self.tau, dt)
         except (ValueError, TypeError, BufferError):
             # array-likes that are not C-contiguous float64 (a test, a caller's list)
-            for i in range(15):
-                if tail[i] is not None:
-                    tail[i] = np.ascontiguousarray(tail[i], dtype=float)
-            status = self._fast.compute(*head, *tail[:15], self.tau, tail[15])
+            inputs = [None if v is None else np.ascontiguousarray(v, dtype=float)
+                      for v in inputs]
+            status = self._fast.compute(*head, *inputs, self.tau, dt)
         return self._after_fast(status)
 
     def _after_fast(self, status):
         """State back from the compiled tick's scalar slots; True if it succeeded."""
         sc, last = self._sc, self.last
-        self.tank.energy = float(sc[0])
-        self.force_filter.initialized = bool(sc[1])
-        self.has_prev = bool(sc[2])
-        last.tank_fraction = float(sc[4])
-        last.frame_scale = float(sc[7])
-        self.tank.n_scaled += int(sc[6])       # 0, 1 or 2 (frame rotation, K change)
+        self.tank.energy = float(sc[_SC_TANK])
+        self.force_filter.initialized = bool(sc[_SC_FILTER_INITIALIZED])
+        self.has_prev = bool(sc[_SC_HAS_PREV])
+        last.tank_fraction = float(sc[_SC_TANK_FRACTION])
+        last.frame_scale = float(sc[_SC_FRAME_SCALE])
+        self.tank.n_scaled += int(sc[_SC_TANK_SCALED])       # 0, 1 or 2 (frame rotation, K change)
         if status:
             return False
-        n_lim = int(sc[5])
+        n_lim = int(sc[_SC_N_LIMITED])
         last.n_limited = n_lim
         last.saturated = n_lim > 0
         if n_lim:
@@ -621,7 +589,7 @@ class HybridForceImpedanceLaw:
         if rot or changed:
             self._err_b[:] = err
         if rot:
-            # every input into the constraint frame (module docstring): J_c = R6^T J, ...;
+            # every input into the constraint frame (docs/controller.md): J_c = R6^T J, ...;
             # tau = J_c^T W_c below is then J^T R6 W_c, the wrench back in base axes
             r6 = frame_rotation(frame, out=self._r6)
             r6t = r6.T

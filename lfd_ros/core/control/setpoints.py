@@ -1,6 +1,7 @@
 """Stamped setpoint streams rendered at the controller rate, by their header stamps.
 
-Pure numpy (no rclpy): used by ``controller_node`` and its tests.
+Pure numpy (no rclpy): used by :mod:`lfd_ros.core.control.reference` (lfd_controller's
+reference) and its tests.
 
 Why by stamp and not by arrival: a setpoint ``k`` of ``lfd_playback`` carries the time
 ``t_k`` at which the arm should be there (simulated time in the sim, robot time on the
