@@ -8,7 +8,6 @@ import pytest
 ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), '..'))
 README = os.path.join(ROOT, 'README.md')
 #: pages written on another branch of the same change: tolerated while absent only
-PENDING = {'docs/controller.md'}
 LINK = re.compile(r'\]\(([^)#\s]+)(?:#[^)]*)?\)')
 
 
@@ -45,7 +44,7 @@ def test_every_docs_page_is_linked_from_the_readme():
     f'docs/{f}' for f in os.listdir(os.path.join(ROOT, 'docs')) if f.endswith('.md')))
 def test_relative_links_resolve(page):
     broken = [t for t in _links(os.path.join(ROOT, page))
-              if not os.path.exists(os.path.join(ROOT, t)) and t not in PENDING]
+              if not os.path.exists(os.path.join(ROOT, t))]
     assert not broken, f'{page}: broken links {broken}'
 
 
