@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from lfd_ros.core.alignment import cost_matrix
-from lfd_ros.core.learning import learn
+from lfd_ros.pipeline import learn
 from lfd_ros.core.synthetic import watering_demonstrations
 
 

@@ -9,7 +9,7 @@ import pytest
 from lfd_ros.core import quaternion as Q
 from lfd_ros.core.constraint_frame import ConstraintParams, frames_from_profile, identify
 from lfd_ros.core.demonstration import Demonstration
-from lfd_ros.core.learning import learn
+from lfd_ros.pipeline import learn
 from lfd_ros.core.synthetic import smoothstep
 from lfd_ros.io.model_file import LfDModel
 

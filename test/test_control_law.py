@@ -13,7 +13,8 @@ from scipy.spatial.transform import Rotation
 
 from lfd_ros.core.control import law as CL
 from lfd_ros.core import quaternion as Q
-from lfd_ros.core.robot_model import HOME_Q, TORQUE_LIMITS, RobotModel
+from lfd_ros.core.robot_model import TORQUE_LIMITS, RobotModel
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.core.control.setpoints import SetpointTrack
 
 DT = 0.001

@@ -14,7 +14,8 @@ import pytest
 
 from lfd_ros.core.control import law as CL
 from lfd_ros.io.params import config_dir, load_params
-from lfd_ros.core.robot_model import HOME_Q, JOINT_DAMPING, JOINT_FRICTION, RobotModel
+from lfd_ros.core.robot_model import JOINT_DAMPING, JOINT_FRICTION, RobotModel
+from lfd_ros.tasks import HOME_Q
 from sim_bridge.sim import scenes
 from sim_bridge.sim.simulation import Simulation
 

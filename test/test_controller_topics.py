@@ -293,7 +293,8 @@ def test_same_stamps_same_motion_whatever_the_arrival():
     motion. The reference starts at the pose the controller holds at t = 0 (Pinocchio
     forward kinematics of HOME_Q, as in the controller) and moves from t = 8 s. First in
     this module: the module's shared rigs, spinning in lockstep, would load the machine."""
-    from lfd_ros.core.robot_model import HOME_Q, RobotModel
+    from lfd_ros.core.robot_model import RobotModel
+    from lfd_ros.tasks import HOME_Q
     m = RobotModel('none')
     m.update(np.asarray(HOME_Q['empty'], float), np.zeros(7))
     p0, q0 = m.tcp_position.copy(), m.tcp_quaternion.copy()

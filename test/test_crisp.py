@@ -26,7 +26,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros.core import quaternion as Q
 from lfd_ros.core.control.crisp import clamp_stiffness, crisp_stiffness, crisp_wrench
-from lfd_ros.core.learning import learn
+from lfd_ros.pipeline import learn
 from lfd_ros.core.synthetic import watering_demonstrations
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
@@ -133,7 +133,8 @@ def test_wrench_conversion_gives_lfd_controllers_force_torque():
     (base axes) or LOCAL (end-effector axes, use_local_jacobian); lfd_controller's force
     part: tau = J^T S F_d, J at the TCP in base axes. With crisp's end_effector_frame at
     the TCP both give the same torques for the converted wrench: no sign flip."""
-    from lfd_ros.core.robot_model import HOME_Q, RobotModel
+    from lfd_ros.core.robot_model import RobotModel
+    from lfd_ros.tasks import HOME_Q
     m = RobotModel('pen')
     rng = np.random.default_rng(6)
     s = np.array([1.0, 0, 0, 0, 0, 1.0])

@@ -22,7 +22,8 @@ from lfd_ros.core import quaternion as Q
 from lfd_ros.io.bags import read_demonstration
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.params import default_params
-from lfd_ros.core.robot_model import HOME_Q, TOOLS, WATERING_CAN_SPOUT_TIP, RobotModel
+from lfd_ros.core.robot_model import TOOLS, WATERING_CAN_SPOUT_TIP, RobotModel
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.tasks import get_task
 from sim_bridge.teacher import plans as T
 from sim_bridge.sim import scenes

@@ -516,7 +516,7 @@ def test_learner_yaml_reaches_the_fitted_dmp(demo):
     and each key, changed, reaches the fitted DMP."""
     from dataclasses import fields
     from lfd_ros.core.demonstration import Demonstration
-    from lfd_ros.core.learning import learn
+    from lfd_ros.pipeline import learn
     p = default_params('learner')
     assert {f'dmp.{f.name}' for f in fields(DMPConfig)} <= set(p)
     t, x, q, w, _ = demo

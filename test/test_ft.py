@@ -21,7 +21,8 @@ from lfd_ros.core.ft import compensation as ftc
 from lfd_ros.core.ft.calibration import calibrate, read_calibration, suggest_orientations, write_calibration
 from lfd_ros.core.ft.compensation import ToolPayload, compensate, raw_from_contact
 from lfd_ros.core.quaternion import matrix_from_quat, quat_from_matrix
-from lfd_ros.core.robot_model import HOME_Q, WATERING_CAN_SPOUT_TIP, RobotModel
+from lfd_ros.core.robot_model import WATERING_CAN_SPOUT_TIP, RobotModel
+from lfd_ros.tasks import HOME_Q
 from sim_bridge.sim.ft_sensor import FTSensor
 
 #: A SensONE-like noise std [N, Nm] (the simulator's default, config/sim.yaml)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lfd_ros.core.ft.calibration import read_calibration
-from lfd_ros.core.robot_model import HOME_Q
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.experiment.ft_calibration import run_calibration
 from lfd_ros.experiment.processes import NodeProcess, ProcessGroup, pick_domain_id, wait_until
 from rclpy_harness import RosHarness

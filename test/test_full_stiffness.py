@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from lfd_ros.core.learning import learn
-from lfd_ros.core.robot_model import HOME_Q, RobotModel
+from lfd_ros.pipeline import learn
+from lfd_ros.core.robot_model import RobotModel
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.core.stiffness import StiffnessParams
 from lfd_ros.core.synthetic import spread_demonstrations
 from lfd_ros.io.model_file import LfDModel, ModelError

@@ -11,7 +11,7 @@ from nav_msgs.msg import Path
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
-from lfd_ros.cli.learn import learn_from_paths
+from lfd_ros.pipeline import learn_from_paths
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
 from lfd_ros.io.params import default_params

@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from lfd_ros.cli.learn import learn_from_paths
+from lfd_ros.pipeline import learn_from_paths
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.params import config_dir
 from lfd_ros.ros import qos

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros.ros import qos
 from lfd_ros.core import quaternion as Q
-from lfd_ros.cli.learn import learn_from_paths
-from lfd_ros.core.learning import learn
+from lfd_ros.pipeline import learn_from_paths
+from lfd_ros.pipeline import learn
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
 from lfd_ros.io.params import default_params

@@ -75,7 +75,7 @@ def test_constraint_frame_section_states_the_identified_normal():
     says it, and a model without contact has no section."""
     from scipy.spatial.transform import Rotation
 
-    from lfd_ros.core.learning import learn
+    from lfd_ros.pipeline import learn
     from lfd_ros.experiment.report import _constraint_markdown, constraint_summary
     from test_constraint_frame import contact_demo
     r = Rotation.from_euler('zy', [20.0, 30.0], degrees=True).as_matrix()

@@ -9,7 +9,8 @@ import pytest
 from lfd_ros.core import quaternion as Q
 from lfd_ros.core.ft.compensation import ToolPayload, compensate
 from lfd_ros.core.robot_adapter import RobotAdapter
-from lfd_ros.core.robot_model import HOME_Q, JOINT_NAMES, RobotModel
+from lfd_ros.core.robot_model import JOINT_NAMES, RobotModel
+from lfd_ros.tasks import HOME_Q
 from sim_bridge.sim.ft_sensor import FTSensor
 from sim_bridge.sim.mujoco_model import build_model
 

@@ -8,8 +8,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from lfd_ros.core import robot_model as rmod
-from lfd_ros.core.robot_model import (HOME_Q, JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS, RobotModel,
+from lfd_ros.core.robot_model import (JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS, RobotModel,
                                  build_urdf, tool_inertia)
+from lfd_ros.tasks import HOME_Q
 from sim_bridge.sim import scenes
 from sim_bridge.sim.mujoco_model import build_model
 

@@ -22,7 +22,8 @@ from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
 from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id, wait_until
-from lfd_ros.core.robot_model import HOME_Q, JOINT_NAMES, RobotModel
+from lfd_ros.core.robot_model import JOINT_NAMES, RobotModel
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.ros.conversions import fill_wrench_msg, pose_from_msg, stamp_to_sec, \
     wrench_from_msg
 from sim_bridge.sim import scenes

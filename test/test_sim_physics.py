@@ -3,7 +3,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from lfd_ros.core.robot_model import HOME_Q, TORQUE_LIMITS, RobotModel
+from lfd_ros.core.robot_model import TORQUE_LIMITS, RobotModel
+from lfd_ros.tasks import HOME_Q
 from sim_bridge.sim import scenes
 from sim_bridge.sim.ft_sensor import contact_wrench_at_tcp
 from sim_bridge.sim.mujoco_model import build_spec

@@ -41,7 +41,7 @@ def test_map_against_scipy():
 
 
 def test_demonstrated_surface_needs_a_constraint_frame():
-    from lfd_ros.core.learning import learn
+    from lfd_ros.pipeline import learn
     from test_constraint_frame import contact_demo
     demos = [contact_demo(np.eye(3), seed=k)[0] for k in range(2)]
     for d in demos:

@@ -20,7 +20,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from lfd_ros.core import quaternion as Q
-from lfd_ros.core.robot_model import HOME_Q, Q_LOWER, Q_UPPER, TOOLS, RobotModel
+from lfd_ros.core.robot_model import Q_LOWER, Q_UPPER, TOOLS, RobotModel
+from lfd_ros.tasks import HOME_Q
 from lfd_ros.tasks import (PLUGIN_ENV, Report, Scene, Task, get_scene, get_task,
                            home_q, register_scene, register_task, registry, scene_names,
                            task_names, unregister_scene, unregister_task)
@@ -72,7 +73,7 @@ def test_builtin_entries_agree_with_the_robot_model_and_the_scenes():
                                atol=1e-3)
     o = get_task('orientation')
     assert not o.robot and o.plan is None and callable(registry.resolve(o.experiment))
-    # robot_model's HOME_Q is a view of the registry
+    # HOME_Q is a view of the registry
     np.testing.assert_array_equal(HOME_Q['drawing'], home_q('whiteboard'))
     assert set(HOME_Q) >= set(task_names()) | set(scene_names())
 

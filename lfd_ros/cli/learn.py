@@ -3,14 +3,12 @@
     lfd-learn BAG [BAG ...] -o MODEL [--params config/learner.yaml] [--base N] [--task NAME]
 """
 import argparse
-import os
 import sys
-import time
 
-from lfd_ros.io.bags import read_demonstrations
 from lfd_ros.cli.common import run, warn_printer
-from lfd_ros.core.learning import LEARNER_PARAMS, LEARNING_PARAMS, learn, learner_defaults
+from lfd_ros.core.learning import LEARNER_PARAMS, LEARNING_PARAMS
 from lfd_ros.io.params import load_params
+from lfd_ros.pipeline import learn_from_paths  # noqa: F401  (also this module's API)
 
 PROG = 'lfd-learn'
 
@@ -31,27 +29,6 @@ def build_parser():
                    'default: the "task" custom data of the bags')
     p.add_argument('-q', '--quiet', action='store_true', help='only warnings and errors')
     return p
-
-
-def learn_from_paths(bags, output, params=None, base=None, task=None, warn=None,
-                     progress=None):
-    """The whole lfd-learn job; also used by the lfd_learner node. Returns the model.
-
-    ``params``: learning parameters (:data:`lfd_ros.core.learning.LEARNING_PARAMS`) to
-    change; the others keep their defaults (the bag reading's too)."""
-    p = dict(learner_defaults(), **(params or {}))
-    kw = {k: p[k] for k in ('pose_topic', 'wrench_topic', 'sample_rate', 'pair_tolerance')}
-    t0 = time.perf_counter()
-    demos = read_demonstrations(bags, warn=warn, **kw)
-    if progress:
-        progress(f'read {len(demos)} demonstration(s) in {time.perf_counter() - t0:.3f} s: '
-                 + ', '.join(f'{os.path.basename(d.source)} ({len(d)} samples, '
-                             f'{d.duration:.2f} s)' for d in demos))
-    model = learn(demos, params=p, task=task, base=base, progress=progress)
-    model.meta['timings_s']['read'] = time.perf_counter() - t0 - sum(
-        model.meta['timings_s'].values())
-    model.save(output)
-    return model
 
 
 def _main(argv):

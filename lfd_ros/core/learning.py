@@ -1,7 +1,10 @@
 """The learning pipeline of the thesis' Fig. 1: align (3.2) -> infer (3.3) -> fit the DMP (3.4).
 
-One code path for ``lfd-learn`` (offline) and the ``lfd_learner`` node. A single
-demonstration skips alignment and inference and gives constant stiffness (section 3).
+Pure: demonstrations in, an in-memory :class:`~lfd_ros.core.model.LfDModel` out; the task's
+selection matrix comes in as an argument. :mod:`lfd_ros.pipeline` adds the task registry,
+the bags and the model file: one code path for ``lfd-learn`` (offline) and the
+``lfd_learner`` node. A single demonstration skips alignment and inference and gives
+constant stiffness (section 3).
 """
 import datetime
 import time
@@ -13,10 +16,10 @@ from lfd_ros.core.config import ParamSpec
 from lfd_ros.core.constraint_frame import ConstraintParams, identify
 from lfd_ros.core.dmp import DMPConfig, PoseDMP
 from lfd_ros.core.inference import infer
-from lfd_ros.io.model_file import LfDModel
+from lfd_ros.core.model import LfDModel
 from lfd_ros.core.stiffness import STIFFNESS_MODELS, StiffnessParams, covariance_pairs
 
-__all__ = ['learn', 'learner_defaults', 'task_selection', 'version', 'JOB_PARAMS',
+__all__ = ['learn', 'learner_defaults', 'version', 'JOB_PARAMS',
            'LEARNING_PARAMS', 'LEARNER_PARAMS']
 
 # ------------------------------------------------------------------- the learner's schema
@@ -136,17 +139,8 @@ def learner_defaults():
     return {name: spec.default for name, spec in LEARNING_PARAMS.items()}
 
 
-def task_selection(task):
-    """Selection matrix diagonal (6,) of ``task`` from the task registry (zeros if ``task``
-    is not registered: bags of an ad-hoc task learn a pure impedance model)."""
-    from lfd_ros.tasks import get_task, task_names
-    if task not in task_names():
-        return np.zeros(6)
-    return np.asarray(get_task(task).selection, dtype=float)
-
-
-def learn(demos, params=None, task=None, base=None, progress=None):
-    """Learn an :class:`~lfd_ros.io.model_file.LfDModel` from demonstrations.
+def learn(demos, params=None, task=None, base=None, progress=None, selection=None):
+    """Learn an :class:`~lfd_ros.core.model.LfDModel` from demonstrations.
 
     Parameters
     ----------
@@ -156,11 +150,15 @@ def learn(demos, params=None, task=None, base=None, progress=None):
         Flattened learning parameters (:data:`LEARNING_PARAMS`, config/learner.yaml);
         missing keys take their defaults.
     task : str, optional
-        Task name (selects S from the task registry); default: the bags' ``task`` custom data.
+        Task name stored in the model; default: the bags' ``task`` custom data.
     base : int, optional
         Index of the base demonstration for DTW (overrides ``params['base']``).
     progress : callable(str), optional
         Receives one line per finished phase, with its time.
+    selection : array-like (6,), optional
+        Diagonal of the task's selection matrix S (1: force-controlled axis); default
+        zeros (a pure impedance model). :func:`lfd_ros.pipeline.learn` takes it from the
+        task registry.
 
     Returns
     -------
@@ -234,6 +232,7 @@ def learn(demos, params=None, task=None, base=None, progress=None):
         'duration_s': float(mean.duration),
     }
     return LfDModel(dmp=dmp, mean=mean, sigma=sigma, stiffness_params=stiff, task=task,
-                    selection=task_selection(task), meta=meta,
+                    selection=np.zeros(6) if selection is None else
+                    np.asarray(selection, dtype=float), meta=meta,
                     stiffness_model=p['stiffness.model'], covariance=cov,
                     constraint=None if frames is None else frames.profile())

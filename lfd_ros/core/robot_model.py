@@ -35,7 +35,6 @@ it may add :data:`JOINT_FRICTION`-based feed-forward if it wants, but need not.
 
 Pure: pinocchio + numpy (no rclpy, no mujoco).
 """
-from collections.abc import Mapping
 from dataclasses import dataclass
 import importlib.metadata
 import math
@@ -50,8 +49,8 @@ from lfd_ros.core.limits import TORQUE_LIMITS  # noqa: F401 - re-exported
 
 __all__ = [
     'JOINT_NAMES', 'TORQUE_LIMITS', 'Q_LIMITS',
-    'Q_LOWER', 'Q_UPPER', 'JOINT_DAMPING', 'JOINT_FRICTION', 'SENSOR', 'TOOLS', 'HOME_Q',
-    'FLANGE_OFFSET', 'panda_description_dir', 'build_urdf', 'home_q',
+    'Q_LOWER', 'Q_UPPER', 'JOINT_DAMPING', 'JOINT_FRICTION', 'SENSOR', 'TOOLS', 'Q_NEUTRAL',
+    'FLANGE_OFFSET', 'panda_description_dir', 'build_urdf',
     'tool_inertia', 'RobotModel', 'ToolSpec', 'Shape',
 ]
 
@@ -166,37 +165,10 @@ TOOLS = {
 WATERING_CAN_SPOUT_TIP = np.array([0.065 + 0.18 * _SPOUT_DIR[0], 0.0,
                                    0.150 + 0.18 * _SPOUT_DIR[2]])
 
-class _HomeConfigurations(Mapping):
-    """Read-only view ``name -> home configuration (7,) [rad]`` of the registered scenes
-    and tasks (:mod:`lfd_ros.tasks`, where the numbers live); each look-up is a copy."""
-
-    def _names(self):
-        from lfd_ros.tasks import scene_names, task_names
-        return tuple(dict.fromkeys(scene_names() + task_names()))
-
-    def __getitem__(self, name):
-        from lfd_ros.tasks import home_q as _home_q
-        try:
-            return _home_q(name)
-        except ValueError:
-            raise KeyError(name) from None
-
-    def __iter__(self):
-        return iter(self._names())
-
-    def __len__(self):
-        return len(self._names())
-
-
-#: Home configurations by scene or task name (a view of the task registry).
-HOME_Q = _HomeConfigurations()
-
-
-def home_q(name):
-    """Copy of the home configuration (7,) [rad] of a scene or task name (the registry's,
-    :func:`lfd_ros.tasks.home_q`)."""
-    from lfd_ros.tasks import home_q as _home_q
-    return _home_q(name)
+#: The arm's neutral configuration (7,) [rad]: the ``empty`` scene's home in the task
+#: registry (:mod:`lfd_ros.tasks`, which holds every scene's home; its ``HOME_Q`` maps the
+#: names), and the reference of :meth:`RobotModel.inverse_kinematics` without ``q_init``.
+Q_NEUTRAL = np.array([0.0, -0.3294, 0.0, -2.2954, 0.0, 1.966, 0.0])
 
 
 def panda_description_dir():
@@ -468,7 +440,7 @@ class RobotModel:
         quat = quat / np.linalg.norm(quat)
         o_m_des = pin.SE3(pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).matrix(),
                           np.asarray(position, dtype=float))
-        q_ref = np.array(home_q('empty') if q_init is None else q_init, dtype=float)
+        q_ref = np.array(Q_NEUTRAL if q_init is None else q_init, dtype=float)
         fid = self.tcp_frame_id
         rng = np.random.default_rng(seed)
         eye6, eye7 = np.eye(6), np.eye(7)

@@ -1,4 +1,4 @@
-"""The learned task model: DMP + mean demonstration + sigma + stiffness law + task, in one file.
+"""The model file: a learned task (:class:`lfd_ros.core.model.LfDModel`) in one file.
 
 File format (``.npz``, loadable with numpy alone, no pickle)::
 
@@ -21,227 +21,118 @@ Version history: 1 (diagonal stiffness only), 2 (``covariance``, ``dmp/weights_c
 and ``meta.stiffness_model``; ``constraint``, ``dmp/weights_constraint``; a version-1 file
 is a diagonal model without a constraint frame).
 
-Everything a rollout needs is inside; nothing refers back to the bags.
+Everything a rollout needs is inside; nothing refers back to the bags. This module does
+the file I/O only (:func:`save_model`, :func:`load_model`); the model itself is pure
+(:mod:`lfd_ros.core.model`, re-exported here with its names).
 """
 import datetime
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import fields
 
 import numpy as np
 
-from lfd_ros.core.constraint_frame import frames_from_profile
-from lfd_ros.core.demonstration import SIGMA_DIMS, Demonstration
+from lfd_ros.core import model as _model
+from lfd_ros.core.demonstration import Demonstration
 from lfd_ros.core.dmp import PoseDMP
-from lfd_ros.core.stiffness import (STIFFNESS_MODELS, StiffnessParams, constant_stiffness,
-                                    covariance_blocks, diagonal_matrices, stiffness_from_sigma,
-                                    stiffness_full)
+from lfd_ros.core.model import CSV_COLUMNS, STIFFNESS_MODES, Reproduction
+from lfd_ros.core.stiffness import StiffnessParams
 
 __all__ = ['MODEL_FORMAT', 'MODEL_VERSION', 'ModelError', 'LfDModel', 'Reproduction',
-           'STIFFNESS_MODES', 'CSV_COLUMNS']
+           'STIFFNESS_MODES', 'CSV_COLUMNS', 'save_model', 'load_model']
 
 MODEL_FORMAT = 'lfd_ros.io.model_file'
 MODEL_VERSION = 2
-#: Stiffness modes of a reproduction: variable (27), or constant (Table 1 comparison).
-STIFFNESS_MODES = ('K_var', 'K_min', 'K_max', 'K_const')
-#: Header of lfd-rollout's CSV (a fixed contract; sigma columns follow).
-CSV_COLUMNS = ('t', 'x', 'y', 'z', 'qx', 'qy', 'qz', 'qw', 'fx', 'fy', 'fz', 'tx', 'ty', 'tz',
-               'kx', 'ky', 'kz', 'krx', 'kry', 'krz')
 
 
 class ModelError(ValueError):
     """A model file that cannot be used; the message names the file."""
 
 
-@dataclass
-class Reproduction:
-    """A rolled-out reference: what playback publishes and lfd-rollout writes.
-
-    t (n,) [s] from 0; position (n,3) [m]; quaternion (n,4) wxyz; wrench (n,6) [N, Nm];
-    stiffness (n,6) [N/m x3, Nm/rad x3] (the diagonal of ``stiffness_matrix`` for a full
-    model); sigma (n,12) or None; stiffness_matrix (n,6,6), base axes, only for a full
-    model's K_var (else None: the diagonal is all).
+class LfDModel(_model.LfDModel):
+    """:class:`lfd_ros.core.model.LfDModel` with its file I/O as methods
+    (``model.save(path)``, ``LfDModel.load(path)``: :func:`save_model`, :func:`load_model`).
     """
 
-    t: np.ndarray
-    position: np.ndarray
-    quaternion: np.ndarray
-    wrench: np.ndarray
-    stiffness: np.ndarray
-    sigma: np.ndarray = None
-    stiffness_matrix: np.ndarray = None
-    constraint: np.ndarray = None
+    @classmethod
+    def from_model(cls, model):
+        """The same model (shared arrays) as this class."""
+        if isinstance(model, cls):
+            return model
+        return cls(**{f.name: getattr(model, f.name) for f in fields(_model.LfDModel)})
 
-    def constraint_frames(self):
-        """The rolled-out constraint frames (:class:`ConstraintFrames`), or None."""
-        return None if self.constraint is None else frames_from_profile(self.constraint)
-
-    def table(self):
-        """(n, 20 [+12]) array in CSV_COLUMNS order (quaternion as qx, qy, qz, qw)."""
-        q = self.quaternion
-        cols = [self.t[:, None], self.position, q[:, 1:4], q[:, :1], self.wrench, self.stiffness]
-        if self.sigma is not None:
-            cols.append(self.sigma)
-        return np.hstack(cols)
-
-    def header(self):
-        names = list(CSV_COLUMNS)
-        if self.sigma is not None:
-            names += ['sigma_' + d for d in SIGMA_DIMS]
-        return names
-
-
-@dataclass
-class LfDModel:
-    """A learned task (see module docstring for the file layout)."""
-
-    dmp: PoseDMP
-    mean: Demonstration
-    sigma: np.ndarray = None
-    stiffness_params: StiffnessParams = field(default_factory=StiffnessParams)
-    task: str = ''
-    selection: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    meta: dict = field(default_factory=dict)
-    #: 'diagonal': (27) per base axis (the thesis); 'full': per principal axis of the
-    #: covariance (``covariance`` holds its off-diagonal entries on the mean's time grid)
-    stiffness_model: str = 'diagonal'
-    covariance: np.ndarray = None
-    #: the identified constraint frame on the mean's time grid (n, 4), or None
-    constraint: np.ndarray = None
-
-    def constraint_frames(self):
-        """The identified constraint frames on the mean's time grid, or None."""
-        return None if self.constraint is None else frames_from_profile(self.constraint)
-
-    def __post_init__(self):
-        if self.stiffness_model not in STIFFNESS_MODELS:
-            raise ValueError(f'stiffness model {self.stiffness_model!r}, expected one of '
-                             f'{STIFFNESS_MODELS}')
-        if self.stiffness_model == 'full' and self.sigma is not None and \
-                self.covariance is None:
-            raise ValueError("stiffness model 'full' needs the covariance profile")
-        if self.stiffness_model == 'full' and self.sigma is not None and \
-                self.dmp.weights_covariance_ is None:
-            raise ValueError("stiffness model 'full' needs the DMP's covariance weights "
-                             "(dmp/weights_covariance)")
-
-    @property
-    def single_demo(self):
-        """True when learned from one demonstration (constant stiffness, 3. of the thesis)."""
-        return self.sigma is None
-
-    def stiffness_profile(self, sigma, mode='K_var', covariance=None):
-        """Stiffness (n, 6) for sigma (n, 12) per (27), or a constant mode; for a full
-        model's K_var (with ``covariance`` (n, 6)) the diagonal of
-        :meth:`stiffness_matrices`."""
-        if self._full(sigma, mode, covariance):
-            return np.diagonal(self.stiffness_matrices(sigma, mode, covariance),
-                               axis1=-2, axis2=-1).copy()
-        if mode not in STIFFNESS_MODES:
-            raise ValueError(f'stiffness mode {mode!r}, expected one of {STIFFNESS_MODES}')
-        n = 1 if sigma is None else sigma.shape[0]
-        if mode == 'K_var' and (sigma is None or self.single_demo):
-            mode = 'K_const'
-        if mode == 'K_var':
-            return stiffness_from_sigma(np.clip(sigma[:, :6], 0.0, None), self.stiffness_params)
-        return np.tile(constant_stiffness(mode, self.stiffness_params), (n, 1))
-
-    def full_stiffness(self, mode='K_var'):
-        """True when ``mode`` gives full (non-diagonal) stiffness matrices."""
-        return self.stiffness_model == 'full' and mode == 'K_var' and not self.single_demo
-
-    def _full(self, sigma, mode, covariance):
-        return self.full_stiffness(mode) and sigma is not None and covariance is not None
-
-    def stiffness_matrices(self, sigma, mode='K_var', covariance=None):
-        """Stiffness matrices (n, 6, 6), base axes: a full model's K_var from the
-        covariance (sigma (n, 12) on the diagonal, ``covariance`` (n, 6) off it), else
-        the diagonal of :meth:`stiffness_profile`."""
-        if self._full(sigma, mode, covariance):
-            cov = covariance_blocks(np.clip(sigma[:, :6], 0.0, None), covariance)
-            return stiffness_full(cov, self.stiffness_params)
-        return diagonal_matrices(self.stiffness_profile(sigma, mode))
-
-    def rollout(self, start_position=None, start_quaternion=None, goal_position=None,
-                goal_quaternion=None, tau=None, dt=0.01, mode='K_var', t_end=None, settle=None):
-        """Roll the DMP out (:meth:`PoseDMP.rollout`, same arguments) into a
-        :class:`Reproduction` with stiffness ``mode``."""
-        traj = self.dmp.rollout(start_position=start_position,
-                                start_quaternion=start_quaternion,
-                                goal_position=goal_position, goal_quaternion=goal_quaternion,
-                                tau=tau, dt=dt, t_end=t_end, settle=settle)
-        n = traj.t.shape[0]
-        wrench = traj.wrench if traj.wrench is not None else np.zeros((n, 6))
-        sigma = traj.sigma
-        k = self.stiffness_profile(sigma, mode, traj.covariance)
-        if k.shape[0] != n:
-            k = np.tile(k[:1], (n, 1))
-        km = (self.stiffness_matrices(sigma, mode, traj.covariance)
-              if self._full(sigma, mode, traj.covariance) else None)
-        return Reproduction(t=traj.t, position=traj.position, quaternion=traj.quaternion,
-                            wrench=wrench, stiffness=k, sigma=sigma, stiffness_matrix=km,
-                            constraint=traj.constraint)
-
-    # ------------------------------------------------------------------ file I/O
     def save(self, path):
         """Write the model to ``path`` exactly (no suffix added)."""
-        meta = dict(self.meta)
-        meta.update(task=self.task, selection=[float(v) for v in self.selection],
-                    stiffness=self.stiffness_params.__dict__,
-                    stiffness_model=self.stiffness_model,
-                    saved=datetime.datetime.now(datetime.timezone.utc).isoformat())
-        arrays = {'format': np.array(MODEL_FORMAT), 'version': np.array(MODEL_VERSION),
-                  'meta': np.array(json.dumps(meta, default=_json_default))}
-        for k, v in self.dmp.to_arrays().items():
-            arrays['dmp/' + k] = np.asarray(v)
-        arrays.update({'mean/t': self.mean.t, 'mean/position': self.mean.position,
-                       'mean/quaternion': self.mean.quaternion, 'mean/wrench': self.mean.wrench})
-        if self.sigma is not None:
-            arrays['sigma'] = self.sigma
-        for name in ('covariance', 'constraint'):
-            if getattr(self, name) is not None:
-                arrays[name] = getattr(self, name)
-        for k, v in arrays.items():
-            if v.dtype.kind == 'f' and not np.all(np.isfinite(v)):
-                raise ModelError(f'{path}: refusing to write non-finite values in {k}')
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        tmp = path + '.tmp'
-        with open(tmp, 'wb') as f:  # file object: numpy must not append '.npz'
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-        return path
+        return save_model(self, path)
 
     @classmethod
     def load(cls, path):
         """Read a model file; ModelError naming the file for anything wrong with it."""
-        if not os.path.isfile(path):
-            raise ModelError(f'{path}: no such model file')
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except Exception as exc:  # noqa: BLE001 - zip/npy errors of several kinds
-            raise ModelError(f'{path}: not an lfd_ros model file ({exc})') from None
-        if str(arrays.get('format', '')) != MODEL_FORMAT:
-            raise ModelError(f'{path}: not an lfd_ros model file (format field missing)')
-        version = int(arrays['version'])
-        if version > MODEL_VERSION:
-            raise ModelError(f'{path}: model format version {version} is newer than this '
-                             f'lfd_ros understands ({MODEL_VERSION}); upgrade lfd_ros')
-        meta = json.loads(str(arrays['meta']))
-        dmp = PoseDMP.from_arrays({k[4:]: v for k, v in arrays.items() if k.startswith('dmp/')})
-        mean = Demonstration(t=arrays['mean/t'], position=arrays['mean/position'],
-                             quaternion=arrays['mean/quaternion'], wrench=arrays['mean/wrench'],
-                             source='mean')
-        sp = StiffnessParams(**meta.get('stiffness', {}))
-        try:
-            return cls(dmp=dmp, mean=mean, sigma=arrays.get('sigma'), stiffness_params=sp,
-                       task=meta.get('task', ''),
-                       selection=np.asarray(meta.get('selection', [0] * 6), dtype=float),
-                       meta=meta, stiffness_model=meta.get('stiffness_model', 'diagonal'),
-                       covariance=arrays.get('covariance'),
-                       constraint=arrays.get('constraint'))
-        except ValueError as exc:
-            raise ModelError(f'{path}: {exc}') from None
+        return load_model(path, cls)
+
+
+def save_model(model, path):
+    """Write ``model`` (:class:`LfDModel`) to ``path`` exactly (no suffix added); returns
+    ``path``."""
+    meta = dict(model.meta)
+    meta.update(task=model.task, selection=[float(v) for v in model.selection],
+                stiffness=model.stiffness_params.__dict__,
+                stiffness_model=model.stiffness_model,
+                saved=datetime.datetime.now(datetime.timezone.utc).isoformat())
+    arrays = {'format': np.array(MODEL_FORMAT), 'version': np.array(MODEL_VERSION),
+              'meta': np.array(json.dumps(meta, default=_json_default))}
+    for k, v in model.dmp.to_arrays().items():
+        arrays['dmp/' + k] = np.asarray(v)
+    arrays.update({'mean/t': model.mean.t, 'mean/position': model.mean.position,
+                   'mean/quaternion': model.mean.quaternion, 'mean/wrench': model.mean.wrench})
+    if model.sigma is not None:
+        arrays['sigma'] = model.sigma
+    for name in ('covariance', 'constraint'):
+        if getattr(model, name) is not None:
+            arrays[name] = getattr(model, name)
+    for k, v in arrays.items():
+        if v.dtype.kind == 'f' and not np.all(np.isfinite(v)):
+            raise ModelError(f'{path}: refusing to write non-finite values in {k}')
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + '.tmp'
+    with open(tmp, 'wb') as f:  # file object: numpy must not append '.npz'
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, path)
+    return path
+
+
+def load_model(path, cls=None):
+    """Read a model file into ``cls`` (default :class:`LfDModel`, the file-capable one);
+    ModelError naming the file for anything wrong with it."""
+    cls = LfDModel if cls is None else cls
+    if not os.path.isfile(path):
+        raise ModelError(f'{path}: no such model file')
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - zip/npy errors of several kinds
+        raise ModelError(f'{path}: not an lfd_ros model file ({exc})') from None
+    if str(arrays.get('format', '')) != MODEL_FORMAT:
+        raise ModelError(f'{path}: not an lfd_ros model file (format field missing)')
+    version = int(arrays['version'])
+    if version > MODEL_VERSION:
+        raise ModelError(f'{path}: model format version {version} is newer than this '
+                         f'lfd_ros understands ({MODEL_VERSION}); upgrade lfd_ros')
+    meta = json.loads(str(arrays['meta']))
+    dmp = PoseDMP.from_arrays({k[4:]: v for k, v in arrays.items() if k.startswith('dmp/')})
+    mean = Demonstration(t=arrays['mean/t'], position=arrays['mean/position'],
+                         quaternion=arrays['mean/quaternion'], wrench=arrays['mean/wrench'],
+                         source='mean')
+    sp = StiffnessParams(**meta.get('stiffness', {}))
+    try:
+        return cls(dmp=dmp, mean=mean, sigma=arrays.get('sigma'), stiffness_params=sp,
+                   task=meta.get('task', ''),
+                   selection=np.asarray(meta.get('selection', [0] * 6), dtype=float),
+                   meta=meta, stiffness_model=meta.get('stiffness_model', 'diagonal'),
+                   covariance=arrays.get('covariance'),
+                   constraint=arrays.get('constraint'))
+    except ValueError as exc:
+        raise ModelError(f'{path}: {exc}') from None
 
 
 def _json_default(o):

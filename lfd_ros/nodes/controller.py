@@ -142,7 +142,7 @@ PARAMS = {
         '[Nm/rad]', 0.0, 1e4),
     'nullspace_posture': ParamSpec(
         'initial', "posture of the null-space term: 'initial' (the first joint state) or "
-        "'home' (robot_model.HOME_Q of the task)", choices=('initial', 'home')),
+        "'home' (lfd_ros.tasks.HOME_Q of the task)", choices=('initial', 'home')),
     'feedforward_filter_cutoff': ParamSpec(
         10.0, 'low-pass cut-off of the reference acceleration estimate A_d [Hz] '
         '(0 = none)', 0.0, 1000.0),

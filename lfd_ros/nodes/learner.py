@@ -6,7 +6,7 @@
 ``learner/learn`` reads every bag under ``<demo_dir>/<task>`` (as ``lfd_recorder`` writes
 them), aligns, infers and fits with the learner parameters (one schema for this node and
 ``lfd-learn``: :data:`lfd_ros.core.learning.LEARNER_PARAMS`) and writes ``model_path``. It
-runs :func:`lfd_ros.cli.learn.learn_from_paths`, the code path of ``lfd-learn``, so
+runs :func:`lfd_ros.pipeline.learn_from_paths`, the code path of ``lfd-learn``, so
 the node and the offline tool give the same model. Progress and the DTW / inference / fit
 timings go to the log; the response says which file was written, or why not.
 
@@ -33,12 +33,12 @@ from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
 from lfd_ros.io.bags import DemoBagError
-from lfd_ros.cli.learn import learn_from_paths
 from lfd_ros.io.model_file import LfDModel, ModelError
 from lfd_ros.core.learning import JOB_PARAMS, LEARNER_PARAMS, LEARNING_PARAMS
 from lfd_ros.ros.conversions import fill_pose_msg
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import declare_parameters, read_parameters
+from lfd_ros.pipeline import learn_from_paths
 
 __all__ = ['Learner', 'path_msg_from_demo', 'resolve_paths', 'main', 'PARAMS', 'NODE_PARAMS',
            'LEARNING_PARAMS']

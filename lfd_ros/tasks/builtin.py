@@ -14,6 +14,7 @@ rotated 5 deg about base y (checked in test/test_scenes_tilted.py).
 """
 import math
 
+from lfd_ros.core.robot_model import Q_NEUTRAL
 from lfd_ros.tasks.registry import Generalisation, Report, Scene, Task, register_scene, \
     register_task
 
@@ -23,7 +24,7 @@ _PLANS = 'sim_bridge.teacher.plans:'
 _GEOMETRY = 'sim_bridge.sim.scenes:'
 
 register_scene(Scene(
-    'empty', tool='none', home_q=(0.0, -0.3294, 0.0, -2.2954, 0.0, 1.966, 0.0),
+    'empty', tool='none', home_q=tuple(Q_NEUTRAL),
     description='the floor only'))
 register_scene(Scene(
     'whiteboard', tool='pen',

@@ -27,6 +27,7 @@ import importlib
 import math
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -35,7 +36,7 @@ import numpy as np
 __all__ = ['PLUGIN_GROUP', 'PLUGIN_ENV', 'STIFFNESS_MODES', 'Scene', 'Task', 'Generalisation',
            'Report', 'PlanParam', 'param', 'plan_parameters', 'register_scene', 'register_task',
            'unregister_scene', 'unregister_task', 'get_scene', 'get_task', 'scene_names',
-           'task_names', 'home_q', 'resolve', 'load_plugins']
+           'task_names', 'home_q', 'HOME_Q', 'resolve', 'load_plugins']
 
 #: Entry-point group of task plugins (a module that registers, or a callable to call).
 PLUGIN_GROUP = 'lfd_ros.tasks'
@@ -533,3 +534,27 @@ def home_q(name):
         raise ValueError(f'no home configuration for {name!r}; known: '
                          f'{", ".join(task_names() + scene_names())}')
     return np.array(entry.home_q, dtype=float)
+
+
+class _HomeConfigurations(Mapping):
+    """Read-only view ``name -> home configuration (7,) [rad]`` of the registered scenes
+    and tasks (:func:`home_q`); each look-up is a copy."""
+
+    def _names(self):
+        return tuple(dict.fromkeys(scene_names() + task_names()))
+
+    def __getitem__(self, name):
+        try:
+            return home_q(name)
+        except ValueError:
+            raise KeyError(name) from None
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __len__(self):
+        return len(self._names())
+
+
+#: Home configurations by scene or task name (a view of the registry).
+HOME_Q = _HomeConfigurations()

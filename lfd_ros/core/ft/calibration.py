@@ -459,7 +459,7 @@ def suggest_orientations(n_poses=8, tilt=math.radians(45.0), R_start=None):
     R_start : array-like, shape (3, 3), optional
         Start orientation R_base_sensor; default the flange pointing down with its x
         axis along base x (``diag(1, -1, -1)``, the TCP axes = base axes pose of
-        ``robot_model.HOME_Q``).
+        ``lfd_ros.tasks.HOME_Q``).
 
     Returns
     -------
