@@ -5,18 +5,16 @@ On a virtual machine whose vCPUs the host preempts, such a loop misses cycles al
 no node on that machine can beat this floor, so ``lfd-experiment`` and
 ``bench/bench_controller.py`` report the controller's timing beside it.
 
-    python -m lfd_ros.core.timing [SECONDS] [--priority P] [--cpus 1,2]   # JSON statistics
+    python -m lfd_ros.ros.timing_floor [SECONDS] [--priority P] [--cpus 1,2]   # JSON
 
-``--priority`` / ``--cpus``: the loop runs with those real-time settings (as the 1 kHz
-pair does, :mod:`lfd_ros.ros.realtime`); what was granted is in the output.
+(the command line is :mod:`lfd_ros.ros.timing_floor`, which applies the real-time
+settings; this module measures only).
 """
-import json
-import sys
 import time
 
 import numpy as np
 
-__all__ = ['period_summary', 'period_statistics', 'TickStats', 'measure_floor', 'main']
+__all__ = ['period_summary', 'period_statistics', 'TickStats', 'measure_floor']
 
 
 def period_summary(periods, nominal=1e-3):
@@ -123,26 +121,3 @@ def measure_floor(seconds=3.0, period=1e-3):
             time.sleep(delay * 1e-9)
         t[i] = time.perf_counter()
     return period_statistics(t, period)
-
-
-def main(argv=None):
-    import argparse
-    ap = argparse.ArgumentParser(prog='python -m lfd_ros.core.timing')
-    ap.add_argument('seconds', nargs='?', type=float, default=3.0)
-    ap.add_argument('--priority', type=int, default=0, help='SCHED_FIFO priority (0: none)')
-    ap.add_argument('--cpus', default='', help='CPU list, e.g. 1 or 0,1')
-    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
-    grant = None
-    if args.priority or args.cpus:
-        from lfd_ros.ros.realtime import RealtimeSettings, apply_realtime
-        cpus = tuple(int(c) for c in args.cpus.split(',') if c)
-        grant = apply_realtime(RealtimeSettings(args.priority, cpus, False), 'timing floor',
-                               middleware=False)
-    out = measure_floor(args.seconds)
-    if grant is not None:
-        out['realtime'] = grant.as_dict()
-    print(json.dumps(out))
-
-
-if __name__ == '__main__':
-    main()

@@ -93,7 +93,7 @@ class _Base:
     """The pieces of lfd-experiment's robot protocol this experiment reuses."""
 
     def __init__(self, args, out, progress):
-        from lfd_ros.cli.experiment import RobotExperiment
+        from lfd_ros.experiment.robot import RobotExperiment
         self.args, self.out, self.progress = args, out, progress
 
         class Exp(RobotExperiment):
@@ -297,7 +297,6 @@ def run_constraint(out, progress, args):
     import json
     from lfd_ros.experiment.client import ExperimentClient, OrchestrationError
     from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id
-    from lfd_ros.cli.common import CliError
     os.makedirs(out, exist_ok=True)
     base = _Base(args, out, progress)
     metrics = {'task': 'constraint'}
@@ -311,7 +310,7 @@ def run_constraint(out, progress, args):
             finally:
                 client.close()
     except OrchestrationError as exc:
-        raise CliError(f'constraint: {exc} (node logs in {out}/logs)') from None
+        raise OrchestrationError(f'constraint: {exc} (node logs in {out}/logs)') from None
     progress.end()
     with open(os.path.join(out, 'metrics.json'), 'w', encoding='utf-8') as f:
         json.dump(metrics, f, indent=2, default=float)
