@@ -203,15 +203,14 @@ def _frames_side_by_side(exp, g, client, out, prefix, where, frames, start_p, st
 
 def _tilted(base, g, client):
     """Part 1 and 2 (see the module docstring); returns their metrics."""
-    from sim_bridge.sim import scenes
     from lfd_ros.core.robot_model import RobotModel
     from lfd_ros.tasks import get_scene
     p = base.progress
     exp = base.Exp('drawing')
     sim, rec = _demonstrate_and_learn(exp, g, client)
     _stop(sim)
-    upright = scenes.board_pose(0.0, 0.0)
-    tilted = scenes.board_pose(*scenes.TILTED_BOARD_TILT_DEG)
+    upright = get_scene(exp.scene).surface_geometry()           # the board, upright
+    tilted = get_scene('whiteboard_tilted').surface_geometry()
     rot = tilted.rotation @ upright.rotation.T
     shift = tilted.origin - rot @ upright.origin
     normal = tilted.rotation[:, 0]
@@ -231,7 +230,7 @@ def _tilted(base, g, client):
         'start_from_current': True, 'min_subscribers': 2,
         'surface.demonstrated_pose': _pose_list(upright.origin, upright.quaternion),
         'surface.pose': _pose_list(tilted.origin, tilted.quaternion)})
-    out = {'board_tilt_deg': list(scenes.TILTED_BOARD_TILT_DEG)}
+    out = {'board_tilt_deg': list(tilted.tilt_deg)}
     sig = _sigma_in_surface(exp.model, lambda x: np.tile(upright.rotation[:, 0],
                                                          (len(x), 1)))
     out['sigma'] = sig
@@ -267,16 +266,11 @@ def _tilted(base, g, client):
 
 def _wiping(base, g, client):
     """Part 3 (see the module docstring); returns its metrics."""
-    from sim_bridge.sim import scenes
+    from lfd_ros.tasks import get_scene
     exp = base.Exp('wiping')
     sim, rec = _demonstrate_and_learn(exp, g, client)
     client.set_params('lfd_sim', {'teach_mode': False})
-    centre = np.asarray(scenes.CYLINDER_CENTER, float)
-
-    def normal_fn(x):             # into the cylinder (axis along y)
-        d = centre - np.asarray(x, float)
-        d[:, 1] = 0.0
-        return d / np.linalg.norm(d, axis=1, keepdims=True)
+    normal_fn = get_scene(exp.scene).surface_geometry().normal_at   # into the cylinder
     playback = g.start('lfd_playback', log_name='playback_wiping', params={
         'model_path': exp.model_path, 'use_sim_time': True, 'hold_after': exp.hold_after,
         'start_from_current': True, 'min_subscribers': 2, 'constraint_frame': 'identified'})

@@ -29,7 +29,7 @@ register_scene(Scene(
 register_scene(Scene(
     'whiteboard', tool='pen',
     home_q=(-0.1148, -0.4943, -0.2027, -2.1283, -0.0959, 1.6423, -0.2869),
-    geometry=_GEOMETRY + 'build_whiteboard',
+    geometry=_GEOMETRY + 'build_whiteboard', surface=_GEOMETRY + 'surface_whiteboard',
     description='a rigid board facing the robot (surface x = BOARD_X) with a maze on it'))
 register_scene(Scene(
     'watering', tool='watering_can', home_q=(0.0, -0.483, 0.0, -2.4554, 0.0, 1.9724, 0.0),
@@ -131,12 +131,13 @@ register_scene(Scene(
     'whiteboard_tilted', tool='pen',
     home_q=(-0.0566, 0.3206, -0.2189, -0.9947, -0.2962, 0.8967, -0.766),
     geometry=_GEOMETRY + 'build_whiteboard_tilted',
+    surface=_GEOMETRY + 'surface_whiteboard_tilted',
     description='the whiteboard and maze tilted 30 deg about y and 20 deg about z about '
                 'the maze centre (scenes.TILTED_BOARD_TILT_DEG, scenes.board_pose)'))
 register_scene(Scene(
     'cylinder', tool='pen',
     home_q=(0.0028, -0.5327, -0.0028, -2.7162, -0.0016, 2.0963, 0.0013),
-    geometry=_GEOMETRY + 'build_cylinder',
+    geometry=_GEOMETRY + 'build_cylinder', surface=_GEOMETRY + 'surface_cylinder',
     description='a rigid horizontal cylinder (axis along y, r = 0.2 m) in front of the '
                 'robot, for wiping over its front and top'))
 

@@ -134,6 +134,10 @@ class Scene:
         scene's bodies to the MuJoCo model (``world`` is a
         ``sim_bridge.sim.mujoco_model.SceneWorld``); None = the floor only.
     description : str
+    surface : callable, ``'module:function'`` or None. ``surface()`` gives the scene's
+        contact surface: ``normal_at(points (n, 3) [m])`` -> inward unit normals (n, 3)
+        in base, and for a plane its pose (``origin`` [m], ``rotation``, ``quaternion``
+        wxyz, ``tilt_deg``); None = no contact surface.
     """
 
     name: str
@@ -141,6 +145,7 @@ class Scene:
     home_q: tuple
     geometry: object = None
     description: str = ''
+    surface: object = None
 
     def __post_init__(self):
         if not self.name or not isinstance(self.name, str):
@@ -152,6 +157,10 @@ class Scene:
         """Add the scene's bodies to ``world`` (resolves ``geometry``; None: nothing)."""
         if self.geometry is not None:
             resolve(self.geometry)(world)
+
+    def surface_geometry(self):
+        """The scene's contact surface (resolves ``surface``), or None."""
+        return None if self.surface is None else resolve(self.surface)()
 
 
 # ------------------------------------------------------------------------ generalisation

@@ -38,7 +38,8 @@ __all__ = ['FLOOR_Z', 'BOARD_X', 'BOARD_THICKNESS', 'BOARD_CENTER_YZ', 'BOARD_SI
            'build_whiteboard', 'build_watering', 'MAZE_CENTER_YZ', 'TILTED_BOARD_TILT_DEG',
            'BoardPose', 'board_pose', 'upright_to_board_pose', 'build_whiteboard_tilted',
            'CYLINDER_CENTER', 'CYLINDER_RADIUS', 'CYLINDER_LENGTH', 'CYLINDER_CONTACT',
-           'CYLINDER_WIPE_ARC_DEG',            'cylinder_surface', 'build_cylinder']
+           'CYLINDER_WIPE_ARC_DEG', 'cylinder_surface', 'build_cylinder', 'CylinderSurface',
+           'surface_whiteboard', 'surface_whiteboard_tilted', 'surface_cylinder']
 
 FLOOR_Z = 0.0
 
@@ -146,25 +147,26 @@ class BoardPose(NamedTuple):
 
     origin : ndarray (3,) [m]. rotation : ndarray (3, 3), base from board (columns: the
     board's x, y, z axes in base). quaternion : ndarray (4,), (w, x, y, z), the same
-    rotation.
+    rotation. tilt_deg : (about y, about z) [deg] of :func:`board_pose`.
     """
 
     origin: np.ndarray
     rotation: np.ndarray
     quaternion: np.ndarray
+    tilt_deg: tuple = (0.0, 0.0)
 
     @property
     def normal(self):
         """The inward surface normal (3,) in base (the board's x axis)."""
         return self.rotation[:, 0].copy()
 
+    def normal_at(self, points):
+        """The inward normal at each of ``points`` (n, 3) [m]: (n, 3), the same for all."""
+        return np.tile(self.rotation[:, 0], (len(points), 1))
+
     def to_base(self, points):
         """Board-frame points (..., 3) [m] -> base."""
         return self.origin + np.asarray(points, dtype=float) @ self.rotation.T
-
-    def from_base(self, points):
-        """Base points (..., 3) [m] -> board frame."""
-        return (np.asarray(points, dtype=float) - self.origin) @ self.rotation
 
 
 def board_pose(tilt_y_deg=0.0, tilt_z_deg=0.0, board_x=BOARD_X):
@@ -185,7 +187,8 @@ def board_pose(tilt_y_deg=0.0, tilt_z_deg=0.0, board_x=BOARD_X):
     q_y = np.array([np.cos(ay / 2), 0.0, np.sin(ay / 2), 0.0])
     q_z = np.array([np.cos(az / 2), 0.0, 0.0, np.sin(az / 2)])
     origin = np.array([float(board_x), MAZE_CENTER_YZ[0], MAZE_CENTER_YZ[1]])
-    return BoardPose(origin, r_z @ r_y, Q.multiply(q_z, q_y))
+    return BoardPose(origin, r_z @ r_y, Q.multiply(q_z, q_y),
+                     (float(tilt_y_deg), float(tilt_z_deg)))
 
 
 def upright_to_board_pose(points, pose):
@@ -286,6 +289,38 @@ def cylinder_surface(angle, y=0.0):
     point = CYLINDER_CENTER + np.stack([np.zeros_like(a), y, np.zeros_like(a)], axis=-1) \
         - CYLINDER_RADIUS * normal
     return point, normal
+
+
+class CylinderSurface(NamedTuple):
+    """The cylinder's surface: ``center`` (3,) [m] a point on its axis (along base y),
+    ``radius`` [m]."""
+
+    center: np.ndarray
+    radius: float
+
+    def normal_at(self, points):
+        """The inward normal (n, 3) at each of ``points`` (n, 3) [m] (towards the axis,
+        in the plane normal to it)."""
+        d = np.asarray(self.center, float) - np.asarray(points, float)
+        d[:, 1] = 0.0
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+# The contact surface of each scene with one, the registry's ``Scene.surface``: what a
+# measurement in the surface's axes needs (``normal_at``; a plane's pose).
+def surface_whiteboard():
+    """The upright board (:func:`board_pose` untilted)."""
+    return board_pose(0.0, 0.0)
+
+
+def surface_whiteboard_tilted():
+    """The ``whiteboard_tilted`` board (:data:`TILTED_BOARD_TILT_DEG`)."""
+    return board_pose(*TILTED_BOARD_TILT_DEG)
+
+
+def surface_cylinder():
+    """The ``cylinder`` scene's cylinder."""
+    return CylinderSurface(CYLINDER_CENTER.copy(), CYLINDER_RADIUS)
 
 
 def build_cylinder(world):
