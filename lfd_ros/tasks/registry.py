@@ -33,6 +33,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from lfd_ros.core.checks import finite_array
+
 __all__ = ['PLUGIN_GROUP', 'PLUGIN_ENV', 'STIFFNESS_MODES', 'Scene', 'Task', 'Generalisation',
            'Report', 'PlanParam', 'param', 'plan_parameters', 'register_scene', 'register_task',
            'unregister_scene', 'unregister_task', 'get_scene', 'get_task', 'scene_names',
@@ -67,13 +69,6 @@ def resolve(ref):
         except AttributeError:
             raise ValueError(f'reference {ref!r}: {module} has no {attr}') from None
     return obj
-
-
-def _vector(value, n, what):
-    v = tuple(float(x) for x in value)
-    if len(v) != n or not all(math.isfinite(x) for x in v):
-        raise ValueError(f'{what}: expected {n} finite numbers, got {value!r}')
-    return v
 
 
 # ----------------------------------------------------------------------------- plan params
@@ -150,8 +145,8 @@ class Scene:
     def __post_init__(self):
         if not self.name or not isinstance(self.name, str):
             raise ValueError(f'scene name {self.name!r}: expected a non-empty string')
-        object.__setattr__(self, 'home_q', _vector(self.home_q, _N_JOINTS,
-                                                   f'scene {self.name}: home_q'))
+        object.__setattr__(self, 'home_q', tuple(finite_array(
+            f'scene {self.name}: home_q', self.home_q, _N_JOINTS).tolist()))
 
     def build_geometry(self, world):
         """Add the scene's bodies to ``world`` (resolves ``geometry``; None: nothing)."""
@@ -202,8 +197,8 @@ class Generalisation:
 
     def __post_init__(self):
         for name in ('start_offset', 'start_rotation', 'goal_offset', 'goal_rotation'):
-            object.__setattr__(self, name, _vector(getattr(self, name), 3,
-                                                   f'generalisation: {name}'))
+            object.__setattr__(self, name, tuple(finite_array(
+                f'generalisation: {name}', getattr(self, name), 3).tolist()))
 
     def apply(self, start_position, start_quaternion, goal_position, goal_quaternion):
         """((start position, quaternion), (goal position, quaternion)) of the test,
@@ -349,13 +344,13 @@ class Task:
         if not self.name or not isinstance(self.name, str) or '/' in self.name:
             raise ValueError(f'task name {self.name!r}: expected a plain non-empty string')
         what = f'task {self.name}'
-        sel = _vector(self.selection, 6, f'{what}: selection')
+        sel = tuple(finite_array(f'{what}: selection', self.selection, 6).tolist())
         if any(s not in (0.0, 1.0) for s in sel):
             raise ValueError(f'{what}: selection {sel}: expected 0 or 1 per axis')
         object.__setattr__(self, 'selection', sel)
         if self.home_q is not None:
-            object.__setattr__(self, 'home_q', _vector(self.home_q, _N_JOINTS,
-                                                       f'{what}: home_q'))
+            object.__setattr__(self, 'home_q', tuple(finite_array(
+                f'{what}: home_q', self.home_q, _N_JOINTS).tolist()))
         if self.press_axis is None:
             forced = [i for i in range(3) if sel[i]]
             object.__setattr__(self, 'press_axis', forced[0] if len(forced) == 1 else None)

@@ -77,6 +77,7 @@ from std_srvs.srv import Trigger
 from lfd_ros.ros import qos
 from lfd_ros.ros.cdr import MessageWriter, read_float64_array
 from lfd_ros.ros.realtime import RealtimeSettings, enter_realtime
+from lfd_ros.core.checks import finite_array
 from lfd_ros.core.robot_model import JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS
 from lfd_ros.ros.conversions import wrench_from_msg
 from lfd_ros.ros.node import run_node, spin_until
@@ -180,13 +181,6 @@ _SERVE_EVERY = 5
 _MAX_LAG_NS = 250_000_000
 
 
-def _vector(values, n, name):
-    v = np.asarray(values, dtype=float)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f'parameter {name}: expected {n} finite values, got {list(values)}')
-    return v
-
-
 def _taker(subscription):
     """``take()`` -> the newest message of ``subscription`` or None, without an executor.
 
@@ -217,20 +211,20 @@ class SimNode(Node):
         scene = p['scene']
         q0 = None
         if p['initial_q']:
-            q0 = _vector(p['initial_q'], 7, 'initial_q')
+            q0 = finite_array('parameter initial_q', p['initial_q'], 7)
             if np.any(q0 < Q_LOWER) or np.any(q0 > Q_UPPER):
                 raise ValueError(f'parameter initial_q: outside the joint limits: {q0}')
         self.sim = Simulation(
             scene, p['tool'] or None, q0=q0, timestep=p['timestep'],
             damping_scale=p['joint_damping_scale'], friction_scale=p['joint_friction_scale'],
             ft_noise=(p['ft_noise_force'], p['ft_noise_torque']),
-            ft_bias=_vector(p['ft_bias'], 6, 'ft_bias'),
+            ft_bias=finite_array('parameter ft_bias', p['ft_bias'], 6),
             ft_inertia_compensation=p['ft_inertia_compensation'],
             ft_filter_cutoff=p['ft_filter_cutoff'], seed=p['seed'],
             ft_raw=p['ft_output'] != 'compensated',
-            ft_raw_offset=_vector(p['ft_raw_offset'], 6, 'ft_raw_offset'),
-            hold_stiffness=_vector(p['hold_stiffness'], 7, 'hold_stiffness'),
-            hold_damping=_vector(p['hold_damping'], 7, 'hold_damping'))
+            ft_raw_offset=finite_array('parameter ft_raw_offset', p['ft_raw_offset'], 6),
+            hold_stiffness=finite_array('parameter hold_stiffness', p['hold_stiffness'], 7),
+            hold_damping=finite_array('parameter hold_damping', p['hold_damping'], 7))
         self.sim.set_teach_mode(p['teach_mode'])
         self.lockstep = p['mode'] == 'lockstep'
         self.dt = float(p['timestep'])
@@ -343,7 +337,7 @@ class SimNode(Node):
                     f'{param.name} is read at start-up only; restart lfd_sim to change it'))
             if param.name == 'initial_q':
                 try:
-                    q0 = _vector(param.value, 7, 'initial_q')
+                    q0 = finite_array('parameter initial_q', param.value, 7)
                 except ValueError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
                 if np.any(q0 < Q_LOWER) or np.any(q0 > Q_UPPER):
@@ -352,7 +346,7 @@ class SimNode(Node):
         for param in params:
             if param.name == 'initial_q':
                 # takes effect at the next sim/reset (the arm is not moved now)
-                self.sim.q_initial = _vector(param.value, 7, 'initial_q')
+                self.sim.q_initial = finite_array('parameter initial_q', param.value, 7)
                 self.get_logger().info(f'initial_q = {np.round(self.sim.q_initial, 4).tolist()}'
                                        ' (used by the next sim/reset)')
             if param.name == 'teach_mode':

@@ -71,7 +71,10 @@ import numpy as np
 
 from lfd_ros.core import quaternion as quat
 from lfd_ros.core.dmp.basis import Basis, kernel_centers_widths, ridge
+from lfd_ros.core.checks import finite_array, unit_quaternions
 from lfd_ros.core.dmp.integrate import TransformationRK4, default_max_substep
+from lfd_ros.core.dmp.orientation import quaternion_error, quaternion_from_error
+from lfd_ros.core.dmp.stepper import DMPStepper
 
 __all__ = [
     'DMPConfig', 'DMPTrajectory', 'PoseDMP', 'quaternion_error', 'quaternion_from_error',
@@ -191,20 +194,6 @@ class DMPTrajectory:
 
 
 # ---------------------------------------------------------------------- orientation helpers
-def quaternion_error(q_goal, q):
-    """Quaternion error (16) ``e_q = 2 log(q_g * conj(q))`` [rad], ``(..., 3)``.
-
-    No shortest-arc flip: ``|e_q|`` lies in ``[0, 2 pi]`` and the sign of the quaternions
-    matters (3.4.3).
-    """
-    return 2.0 * quat.log(quat.multiply(q_goal, quat.conjugate(q)))
-
-
-def quaternion_from_error(e_q, q_goal):
-    """Inverse of (16): ``q = exp(-e_q / 2) * q_g`` (the printed (19) lacks the minus)."""
-    return quat.multiply(quat.exp(-0.5 * np.asarray(e_q, dtype=float)), q_goal)
-
-
 def hold_singularity(e_q, theta_thres):
     """Correction ii of 3.4.3: keep the previous ``e_q`` near ``|e_q| = 2 pi``.
 
@@ -246,25 +235,6 @@ def goal_distance(position, quaternion, goal_position, goal_quaternion):
 
 
 # ---------------------------------------------------------------------- validation
-def _vector(name, value, shape):
-    a = np.asarray(value, dtype=float)
-    if a.shape != shape:
-        raise ValueError(f'{name}: expected shape {shape}, got {a.shape}')
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f'{name}: contains NaN or inf')
-    return a
-
-
-def _unit_quaternions(name, value, shape, atol=1e-6):
-    q = _vector(name, value, shape)
-    bad = ~quat.check_unit(q, atol=atol)
-    if np.any(bad):
-        n = np.linalg.norm(q, axis=-1)
-        first = np.ravel(n)[np.ravel(bad)][0]
-        raise ValueError(f'{name}: not a unit quaternion (norm {first:.6g}); normalise it first')
-    return quat.normalize(q)
-
-
 def _positive(name, value):
     v = float(value)
     if not (math.isfinite(v) and v > 0.0):
@@ -342,14 +312,14 @@ class PoseDMP:
             raise ValueError('t: contains NaN or inf')
         if np.any(np.diff(t) <= 0.0):
             raise ValueError('t: sample times must be strictly increasing')
-        x = _vector('position', position, (n, 3))
-        q = _unit_quaternions('quaternion', quaternion, (n, 4))
-        w = None if wrench is None else _vector('wrench', wrench, (n, 6))
-        sg = None if sigma is None else _vector('sigma', sigma, (n, 12))
+        x = finite_array('position', position, (n, 3))
+        q = unit_quaternions('quaternion', quaternion, (n, 4))
+        w = None if wrench is None else finite_array('wrench', wrench, (n, 6))
+        sg = None if sigma is None else finite_array('sigma', sigma, (n, 12))
         if sg is not None and np.any(sg < 0.0):
             raise ValueError('sigma: standard deviations must be >= 0')
-        cv = None if covariance is None else _vector('covariance', covariance, (n, 6))
-        cf = None if constraint is None else _vector('constraint', constraint, (n, 4))
+        cv = None if covariance is None else finite_array('covariance', covariance, (n, 6))
+        cf = None if constraint is None else finite_array('constraint', constraint, (n, 4))
 
         t = t - t[0]
         tau = float(t[-1])
@@ -408,13 +378,13 @@ class PoseDMP:
         """Validated reproduction parameters, with the goal-flip correction iii applied."""
         self._check_fitted()
         x0 = self.start_position_ if start_position is None else \
-            _vector('start_position', start_position, (3,))
+            finite_array('start_position', start_position, (3,))
         g = self.goal_position_ if goal_position is None else \
-            _vector('goal_position', goal_position, (3,))
+            finite_array('goal_position', goal_position, (3,))
         q0 = self.start_quaternion_ if start_quaternion is None else \
-            _unit_quaternions('start_quaternion', start_quaternion, (4,))
+            unit_quaternions('start_quaternion', start_quaternion, (4,))
         qg = self.goal_quaternion_ if goal_quaternion is None else \
-            _unit_quaternions('goal_quaternion', goal_quaternion, (4,))
+            unit_quaternions('goal_quaternion', goal_quaternion, (4,))
         tau = self.tau_ if tau is None else _positive('tau', tau)
         if self.config.goal_flip and (bool(np.dot(qg, q0) >= 0.0) != self.same_hemisphere_):
             qg = -qg  # correction iii: same hemisphere relation as in training
@@ -576,7 +546,6 @@ class PoseDMP:
         Parameters are those of :meth:`rollout`, plus ``goal_time_constant`` [s] of the
         goal filter used by :meth:`DMPStepper.set_goal`.
         """
-        from lfd_ros.core.dmp.stepper import DMPStepper
         x0, q0, g, qg, tau, e0 = self._task(start_position, start_quaternion, goal_position,
                                             goal_quaternion, tau)
         return DMPStepper(self, x0, q0, g, qg, tau, e0,
@@ -637,24 +606,25 @@ class PoseDMP:
                 cfg_kw[f.name] = np.asarray(d[key]).item()
         self = cls(DMPConfig(**cfg_kw))
         n = self.config.n_kernels
-        self.start_position_ = _vector('start_position', d['start_position'], (3,))
-        self.goal_position_ = _vector('goal_position', d['goal_position'], (3,))
-        self.start_quaternion_ = _unit_quaternions('start_quaternion', d['start_quaternion'], (4,))
-        self.goal_quaternion_ = _unit_quaternions('goal_quaternion', d['goal_quaternion'], (4,))
+        self.start_position_ = finite_array('start_position', d['start_position'], (3,))
+        self.goal_position_ = finite_array('goal_position', d['goal_position'], (3,))
+        self.start_quaternion_ = unit_quaternions('start_quaternion', d['start_quaternion'], (4,))
+        self.goal_quaternion_ = unit_quaternions('goal_quaternion', d['goal_quaternion'], (4,))
         self.tau_ = _positive('tau', np.asarray(d['tau']).item())
-        self.weights_position_ = _vector('weights_position', d['weights_position'], (n, 3))
-        self.weights_orientation_ = _vector('weights_orientation', d['weights_orientation'], (n, 3))
-        self.weights_wrench_ = (_vector('weights_wrench', d['weights_wrench'], (n, 6))
+        self.weights_position_ = finite_array('weights_position', d['weights_position'], (n, 3))
+        self.weights_orientation_ = finite_array('weights_orientation',
+                                                 d['weights_orientation'], (n, 3))
+        self.weights_wrench_ = (finite_array('weights_wrench', d['weights_wrench'], (n, 6))
                                 if 'weights_wrench' in d else None)
-        self.weights_sigma_ = (_vector('weights_sigma', d['weights_sigma'], (n, 12))
+        self.weights_sigma_ = (finite_array('weights_sigma', d['weights_sigma'], (n, 12))
                                if 'weights_sigma' in d else None)
         for name in ('covariance', 'constraint'):
             key = f'weights_{name}'
-            setattr(self, key + '_', _vector(key, d[key], (n, self._PROFILE_WIDTH[name]))
+            setattr(self, key + '_', finite_array(key, d[key], (n, self._PROFILE_WIDTH[name]))
                     if key in d else None)
         self.same_hemisphere_ = bool(np.asarray(d['same_hemisphere']).item())
-        self.centers_ = _vector('centers', d['centers'], (n,))
-        self.widths_ = _vector('widths', d['widths'], (n,))
+        self.centers_ = finite_array('centers', d['centers'], (n,))
+        self.widths_ = finite_array('widths', d['widths'], (n,))
         self._basis = Basis(self.centers_, self.widths_)
         return self
 

@@ -5,8 +5,8 @@ import numpy as np
 
 from lfd_ros.core import quaternion as quat
 from lfd_ros.core.dmp.integrate import TransformationRK4
-from lfd_ros.core.dmp.pose import (_unit_quaternions, _vector, quaternion_error,
-                                   quaternion_from_error)
+from lfd_ros.core.checks import finite_array, unit_quaternions
+from lfd_ros.core.dmp.orientation import quaternion_error, quaternion_from_error
 
 __all__ = ['DMPStepper']
 
@@ -140,8 +140,8 @@ class DMPStepper:
         """
         cur_p, cur_q = (self._goal_target if self._goal_target is not None
                         else (self._goal[:3].copy(), self._qg.copy()))
-        p = cur_p if position is None else _vector('goal position', position, (3,))
-        q = cur_q if quaternion is None else _unit_quaternions('goal quaternion', quaternion, (4,))
+        p = cur_p if position is None else finite_array('goal position', position, (3,))
+        q = cur_q if quaternion is None else unit_quaternions('goal quaternion', quaternion, (4,))
         if np.dot(q, self._qg) < 0.0:
             q = -q  # the filter moves along the shorter arc, keeping the goal's sign
         self._goal_target = (np.array(p, dtype=float), np.array(q, dtype=float))
