@@ -1,7 +1,7 @@
 """Tests of compensation and ft_calibration (issue 13: real arm readiness).
 
 Independent references: hand-computed statics, MuJoCo's own force/torque sensors and
-contact forces (mj_inverse at given q, dq, ddq), sim_bridge.ft_sensor.FTSensor,
+contact forces (mj_inverse at given q, dq, ddq), sim_bridge.sim.ft_sensor.FTSensor,
 Pinocchio kinematics, and the URDF's inertial parameters (robot_model.tool_inertia).
 
 Run: cd /work/scratch/issue13 && PYTHONPATH=/work/main nice -n 19 \

@@ -143,7 +143,7 @@ def _start_when_ready(h, timeout=15.0, wait_for=('no /clock', 'no /franka/ee_pos
 
 def _generalised_poses(model):
     """The thesis' generalisation test: start +0.05 m x, +pi/66 about y; goal +0.15 m z,
-    -pi/16 about y (SPEC.md)."""
+    -pi/16 about y (thesis 4.2.3)."""
     dmp = model.dmp
     start = (dmp.start_position_ + [0.05, 0.0, 0.0],
              Q.multiply(Q.quat_from_rotvec([0.0, np.pi / 66, 0.0]), dmp.start_quaternion_))

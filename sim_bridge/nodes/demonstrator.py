@@ -74,8 +74,6 @@ __all__ = ['Demonstrator', 'PARAMS', 'main', 'task_params', 'task_from_params',
 NODE = 'demonstrator'
 _NS = 1_000_000_000
 
-_W = 'watering.'
-_D = 'drawing.'
 _HAND = HandGains()
 
 

@@ -5,8 +5,8 @@ body ``tool``) give the wrench the sensor body (parent) exerts on the tool subtr
 in the site frame, torque about the site. Like a real sensor driver with a configured
 payload, :class:`FTSensor` removes the tool's own weight and reports the *contact
 wrench that the tool exerts on the environment*, moved to the TCP, axes aligned with
-``base`` (the thesis' Psi_F; SPEC.md's sign convention: pushing the pen into a board
-that lies in +x gives F_x > 0). By default it also removes the tool's inertial
+``base`` (the thesis' Psi_F; the README's sign convention, "Conventions": pushing the
+pen into a board that lies in +x gives F_x > 0). By default it also removes the tool's inertial
 wrench (from the simulated tool acceleration — which a real driver would have to
 estimate; switch it off for the realistic, gravity-only compensation).
 

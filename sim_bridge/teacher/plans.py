@@ -15,7 +15,7 @@ range: lfd_demonstrator's ``<task>.<field>`` parameters are made from them), wit
 The task registry entry (:mod:`lfd_ros.tasks.builtin`) binds a plan to its task;
 :func:`plan_session` turns a plan into a session.
 
-Demonstrations differ as a person's do (thesis 4.1, SPEC "The two tasks"):
+Demonstrations differ as a person's do (thesis 4.1; the tasks: docs/tasks.md):
 
 - **timing**: each has its own duration, a smooth speed change along the way and one
   pause (:func:`phase_profile`; drawing: its own speed per maze segment, slower in
@@ -564,10 +564,6 @@ class DrawingTask:
         if not 1 <= m <= len(scenes.MAZE_WIDTHS):
             raise ValueError(f'segments {m} outside [1, {len(scenes.MAZE_WIDTHS)}]')
         return scenes.MAZE_WAYPOINTS_YZ[:m + 1], scenes.MAZE_WIDTHS[:m]
-
-    def corridor_polygon(self):
-        """The corridor of the drawn segments, (k, 2) in (y, z) [m]."""
-        return maze_corridor_polygon(*self._maze())
 
     def spread_envelope(self):
         """Standard deviation [m] of the corner offsets across each segment, shape (m,):

@@ -1,6 +1,6 @@
 """Stamped setpoint streams rendered at the controller rate, by their header stamps.
 
-Pure numpy (no rclpy): used by ``controller_node`` and its tests.
+Pure numpy (no rclpy): used by ``lfd_controller`` (:mod:`lfd_ros.nodes.controller`) and its tests.
 
 Why by stamp and not by arrival: a setpoint ``k`` of ``lfd_playback`` carries the time
 ``t_k`` at which the arm should be there (simulated time in the sim, robot time on the

@@ -5,7 +5,7 @@ driver, the **raw** wrench: the wrench *acting on the sensor* (exerted by the to
 onto the sensor's measurement face), in the sensor frame, torque about the sensor's
 measurement origin, plus a constant offset (bias). Besides any contact, that reading
 contains the tool's weight and, while moving, its inertial wrench. lfd_ros's convention
-(README "Conventions", :mod:`sim_bridge.ft_sensor`) is the **contact wrench the tool
+(README "Conventions", :mod:`sim_bridge.sim.ft_sensor`) is the **contact wrench the tool
 exerts on the environment**, at the TCP point, axes aligned with ``base``, the tool's
 own weight (and optionally inertia) removed. This module converts between the two.
 
@@ -74,7 +74,7 @@ At rest (gravity-only compensation, the default) :math:`a_c = \omega = \alpha = 
 Sign check: a tool hanging from a downward flange (S z axis = base -z) reads
 :math:`f_{raw,z} = +m |g|` (its weight pulls the face along S +z); pushing the tool
 into a surface lying in base +x reads :math:`F_x > 0` after compensation.
-:mod:`sim_bridge.ft_sensor` computes the same :math:`W` directly from MuJoCo's sensor
+:mod:`sim_bridge.sim.ft_sensor` computes the same :math:`W` directly from MuJoCo's sensor
 (which gives :math:`(f_p, \tau_p)` in S, i.e. minus the raw reading without bias).
 
 Pure numpy. Public functions validate their inputs (``check=False`` skips that for a
