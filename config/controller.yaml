@@ -105,7 +105,7 @@ controller:
     # [Nm/rad]
     stiffness_max_rotational: 300.0
     # posture of the null-space term: 'initial' (the first joint state) or 'home'
-    # (robot_model.HOME_Q of the task)
+    # (lfd_ros.tasks.HOME_Q of the task)
     nullspace_posture: initial
     # low-pass cut-off of the reference acceleration estimate A_d [Hz] (0 = none)
     feedforward_filter_cutoff: 10.0

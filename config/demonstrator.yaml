@@ -104,6 +104,32 @@ demonstrator:
       # still time at both ends of a recording [s]
       lead: 0.3
     drawing:
+      # mean pressing force into the surface, along its normal [N]
+      force_mean: 5.0
+      # slow force variation amplitude [N]
+      force_variation: 1.0
+      # std of a per-demo force offset [N]
+      force_offset_spread: 0.3
+      # force while touching before/after the motion [N]
+      touch_force: 1.0
+      # pen distance from the surface between demos [m]
+      lift: 0.03
+      # time to move onto the surface [s]
+      approach: 1.2
+      # still time on the surface before recording [s]
+      settle: 1.0
+      # press force ramp time [s]
+      ramp: 0.5
+      # still time at both ends of a recording [s]
+      lead: 0.2
+      # shortest pause [s]
+      pause_min: 0.3
+      # longest pause [s] (0: none)
+      pause_max: 0.8
+      # mean speed between demonstrations [m/s]
+      transit_speed: 0.15
+      # mean rotation speed between demos [rad/s]
+      transit_rot_speed: 0.5
       # x of the board surface [m]
       board_x: 0.55
       # maze segments drawn [-]
@@ -120,33 +146,33 @@ demonstrator:
       start_spread: 0.0015
       # pen tilt variation amplitude [rad]
       rot_spread: 0.02
-      # mean pressing force into the board (+x) [N]
-      force_mean: 5.0
-      # slow force variation amplitude [N]
-      force_variation: 1.0
-      # std of a per-demo force offset [N]
-      force_offset_spread: 0.3
-      # force while touching before/after drawing [N]
-      touch_force: 1.0
-      # pen distance from the board between demos [m]
-      lift: 0.03
-      # time to move onto the board [s]
-      approach: 1.2
-      # still time on the board before recording [s]
-      settle: 1.0
-      # press force ramp time [s]
-      ramp: 0.5
-      # still time at both ends of a recording [s]
-      lead: 0.2
-      # shortest pause at a corner [s]
-      pause_min: 0.3
-      # longest pause at a corner [s] (0: none)
-      pause_max: 0.8
-      # mean speed between demonstrations [m/s]
-      transit_speed: 0.15
-      # mean rotation speed between demos [rad/s]
-      transit_rot_speed: 0.5
     drawing_tilted:
+      # mean pressing force into the surface, along its normal [N]
+      force_mean: 5.0
+      # slow force variation amplitude [N]
+      force_variation: 1.0
+      # std of a per-demo force offset [N]
+      force_offset_spread: 0.3
+      # force while touching before/after the motion [N]
+      touch_force: 1.0
+      # pen distance from the surface between demos [m]
+      lift: 0.03
+      # time to move onto the surface [s]
+      approach: 1.2
+      # still time on the surface before recording [s]
+      settle: 1.0
+      # press force ramp time [s]
+      ramp: 0.5
+      # still time at both ends of a recording [s]
+      lead: 0.2
+      # shortest pause [s]
+      pause_min: 0.3
+      # longest pause [s] (0: none)
+      pause_max: 0.8
+      # mean speed between demonstrations [m/s]
+      transit_speed: 0.15
+      # mean rotation speed between demos [rad/s]
+      transit_rot_speed: 0.5
       # x of the board surface [m]
       board_x: 0.55
       # maze segments drawn [-]
@@ -163,58 +189,17 @@ demonstrator:
       start_spread: 0.0015
       # pen tilt variation amplitude [rad]
       rot_spread: 0.02
-      # mean pressing force into the board (+x) [N]
-      force_mean: 5.0
-      # slow force variation amplitude [N]
-      force_variation: 1.0
-      # std of a per-demo force offset [N]
-      force_offset_spread: 0.3
-      # force while touching before/after drawing [N]
-      touch_force: 1.0
-      # pen distance from the board between demos [m]
-      lift: 0.03
-      # time to move onto the board [s]
-      approach: 1.2
-      # still time on the board before recording [s]
-      settle: 1.0
-      # press force ramp time [s]
-      ramp: 0.5
-      # still time at both ends of a recording [s]
-      lead: 0.2
-      # shortest pause at a corner [s]
-      pause_min: 0.3
-      # longest pause at a corner [s] (0: none)
-      pause_max: 0.8
-      # mean speed between demonstrations [m/s]
-      transit_speed: 0.15
-      # mean rotation speed between demos [rad/s]
-      transit_rot_speed: 0.5
       # board tilt about base y, then about base z, about the maze centre on the
       # surface [deg], 2 values
       board_tilt: [30.0, 20.0]
     wiping:
-      # wiping arc: surface angles above the front of the cylinder, from and to
-      # [deg], 2 values
-      arc_deg: [5.0, 45.0]
-      # y of the stroke on the cylinder [m]
-      y: 0.0
-      # passes along the arc (1: up, 2: up and back, ...) [-]
-      strokes: 2
-      # mean wiping speed along the surface [m/s]
-      speed: 0.05
-      # pass speed +- fraction [-]
-      speed_variation: 0.2
-      # std of the stroke y offset [m]
-      y_spread: 0.008
-      # std of the offsets of the arc ends [deg]
-      arc_spread: 1.5
-      # mean pressing force along the normal [N]
+      # mean pressing force into the surface, along its normal [N]
       force_mean: 5.0
       # slow force variation amplitude [N]
       force_variation: 1.0
       # std of a per-demo force offset [N]
       force_offset_spread: 0.3
-      # force while touching before/after wiping [N]
+      # force while touching before/after the motion [N]
       touch_force: 1.0
       # pen distance from the surface between demos [m]
       lift: 0.03
@@ -234,3 +219,18 @@ demonstrator:
       transit_speed: 0.15
       # mean rotation speed between demos [rad/s]
       transit_rot_speed: 0.5
+      # wiping arc: surface angles above the front of the cylinder, from and to
+      # [deg], 2 values
+      arc_deg: [5.0, 45.0]
+      # y of the stroke on the cylinder [m]
+      y: 0.0
+      # passes along the arc (1: up, 2: up and back, ...) [-]
+      strokes: 2
+      # mean wiping speed along the surface [m/s]
+      speed: 0.05
+      # pass speed +- fraction [-]
+      speed_variation: 0.2
+      # std of the stroke y offset [m]
+      y_spread: 0.008
+      # std of the offsets of the arc ends [deg]
+      arc_spread: 1.5

@@ -26,7 +26,7 @@ Demonstrations differ as a person's do (thesis 4.1; the tasks: docs/tasks.md):
   pouring spot and after (:meth:`WateringTask.spread_envelope`); drawing proportional
   to the corridor width of each maze segment (:meth:`DrawingTask.spread_envelope`);
 - **force** (drawing): a pressing force along +x that varies slowly around a mean
-  (:meth:`DrawingTask.press_profile`).
+  (:meth:`ContactTask.press_profile`).
 
 Every random choice of demonstration ``k`` comes from ``np.random.default_rng([seed,
 k])``, so a demonstration does not depend on how many came before it, and a session
@@ -50,7 +50,7 @@ from sim_bridge.sim import scenes
 
 __all__ = ['PLAN_DT', 'PlanEvent', 'HandPlan', 'PlanBuilder', 'phase_profile', 'minimum_jerk',
            'WateringVariation', 'WateringTask', 'DrawingVariation', 'DrawingTask',
-           'DemoMotion', 'plan_session', 'point_in_polygon', 'maze_corridor_polygon',
+           'ContactTask', 'DemoMotion', 'plan_session', 'point_in_polygon', 'maze_corridor_polygon',
            'TiltedDrawingTask', 'WipingVariation', 'WipingTask']
 
 #: Sample period of hand plans [s] (the simulation's 1 kHz step).
@@ -459,30 +459,72 @@ class WateringTask:
         return motion
 
 
+# ------------------------------------------------------------------- contact tasks
+@dataclass(frozen=True)
+class ContactTask:
+    """What the pen tasks (drawing, wiping) share: pressing onto a surface.
+
+    The teacher brings the pen ``lift`` m off the surface in front of the motion's
+    start (at ``transit_speed`` / ``transit_rot_speed``), moves onto it in ``approach``
+    s pressing with ``touch_force``, settles, starts the recording, ramps the press up
+    over ``ramp`` s, makes the motion, ramps down, holds ``lead`` s at both ends of
+    the recording; pauses of ``pause_min..pause_max`` s; the press force along the
+    motion is :meth:`press_profile`. A subclass adds its own fields after these.
+    """
+
+    force_mean: float = param(5.0, 'mean pressing force into the surface, along its '
+                              'normal [N]', 0.0, 50.0)
+    force_variation: float = param(1.0, 'slow force variation amplitude [N]', 0.0, 20.0)
+    force_offset_spread: float = param(0.3, 'std of a per-demo force offset [N]', 0.0, 10.0)
+    touch_force: float = param(1.0, 'force while touching before/after the motion [N]',
+                               0.0, 20.0)
+    lift: float = param(0.03, 'pen distance from the surface between demos [m]', 0.005, 0.3)
+    approach: float = param(1.2, 'time to move onto the surface [s]', 0.1, 60.0)
+    settle: float = param(1.0, 'still time on the surface before recording [s]', 0.0, 60.0)
+    ramp: float = param(0.5, 'press force ramp time [s]', 0.0, 60.0)
+    lead: float = param(0.2, 'still time at both ends of a recording [s]', 0.0, 60.0)
+    pause_min: float = param(0.3, 'shortest pause [s]', 0.0, 60.0)
+    pause_max: float = param(0.8, 'longest pause [s] (0: none)', 0.0, 60.0)
+    transit_speed: float = param(0.15, 'mean speed between demonstrations [m/s]', 0.01, 2.0)
+    transit_rot_speed: float = param(0.5, 'mean rotation speed between demos [rad/s]',
+                                     0.01, 5.0)
+
+    def press_profile(self, progress, var):
+        """Intended pressing force [N] at motion progress(es) in [0, 1].
+
+        ``force_mean + force_offset + force_variation * g(p)``, with ``g`` two slow
+        sines (``var.force_harmonics``: 0.5-1.5 and 1.5-3 periods over the motion)
+        weighted to ``|g| <= 1``.
+        """
+        a1, f1, p1, a2, f2, p2 = var.force_harmonics
+        p = np.asarray(progress, dtype=float)
+        g = a1 * np.sin(2 * np.pi * f1 * p + p1) + a2 * np.sin(2 * np.pi * f2 * p + p2)
+        return self.force_mean + var.force_offset + self.force_variation * g
+
+    def _contact_stroke(self, builder, k, motion, p_front, n_start, n_path, n_end):
+        """The contact part of demonstration ``k``: transit to ``p_front`` (off the
+        surface in front of the motion's start), touch, settle, [record: press ramp up,
+        the motion, ramp down]; the hand presses along ``n_start`` before the motion,
+        ``n_path`` (one per sample, or one) during it and ``n_end`` after (None: the
+        task's press axis). The lift off is the caller's."""
+        p0, q0 = motion.position[0], motion.quaternion[0]
+        builder.move_to(p_front, q0, _transit_time(builder, p_front, q0, self.transit_speed,
+                                                   self.transit_rot_speed, 1.0))
+        builder.hold(0.2)
+        builder.move_to(p0, q0, self.approach, press=self.touch_force, press_direction=n_start)
+        builder.hold(self.settle, press=self.touch_force,
+                     press_direction=n_start).mark('record_start', k)
+        f = motion.press
+        builder.hold(self.lead, press=self.touch_force, press_direction=n_start)
+        builder.hold(self.ramp, press=(self.touch_force, f[0]), press_direction=n_start)
+        builder.append(motion.position, motion.quaternion, f, press_direction=n_path)
+        builder.hold(self.ramp, press=(f[-1], self.touch_force), press_direction=n_end)
+        builder.hold(self.lead, press=self.touch_force,
+                     press_direction=n_end).mark('record_stop', k)
+        builder.info.append(motion.info)
+
+
 # ----------------------------------------------------------------------------- drawing
-def _contact_stroke(task, builder, k, motion, p_front, n_start, n_path, n_end):
-    """The contact part of a drawing or wiping demonstration ``k``: transit to
-    ``p_front`` (off the surface in front of the motion's start), touch, settle, [record:
-    press ramp up, the motion, ramp down]; the hand presses along ``n_start`` before the
-    motion, ``n_path`` (one per sample, or one) during it and ``n_end`` after (None: the
-    task's press axis). The lift off is the caller's."""
-    p0, q0 = motion.position[0], motion.quaternion[0]
-    builder.move_to(p_front, q0, _transit_time(builder, p_front, q0, task.transit_speed,
-                                               task.transit_rot_speed, 1.0))
-    builder.hold(0.2)
-    builder.move_to(p0, q0, task.approach, press=task.touch_force, press_direction=n_start)
-    builder.hold(task.settle, press=task.touch_force,
-                 press_direction=n_start).mark('record_start', k)
-    f = motion.press
-    builder.hold(task.lead, press=task.touch_force, press_direction=n_start)
-    builder.hold(task.ramp, press=(task.touch_force, f[0]), press_direction=n_start)
-    builder.append(motion.position, motion.quaternion, f, press_direction=n_path)
-    builder.hold(task.ramp, press=(f[-1], task.touch_force), press_direction=n_end)
-    builder.hold(task.lead, press=task.touch_force,
-                 press_direction=n_end).mark('record_stop', k)
-    builder.info.append(motion.info)
-
-
 def maze_corridor_polygon(waypoints=scenes.MAZE_WAYPOINTS_YZ, widths=scenes.MAZE_WIDTHS):
     """Closed polygon (m, 2) in (y, z) [m] of the maze corridor (between its borders)."""
     left, right = scenes.maze_borders(waypoints, widths)
@@ -517,7 +559,7 @@ class DrawingVariation:
 
 
 @dataclass(frozen=True)
-class DrawingTask:
+class DrawingTask(ContactTask):
     """Draw through the whiteboard maze pressing the pen into the board (+x).
 
     The teacher brings the pen ``lift`` m in front of the maze start, pushes it onto the
@@ -544,20 +586,6 @@ class DrawingTask:
     wobble: float = param(0.1, 'segment bulge / half corridor width [-]', 0.0, 0.5)
     start_spread: float = param(0.0015, 'std of the start offset on the board [m]', 0.0, 0.01)
     rot_spread: float = param(0.02, 'pen tilt variation amplitude [rad]', 0.0, 0.5)
-    force_mean: float = param(5.0, 'mean pressing force into the board (+x) [N]', 0.0, 50.0)
-    force_variation: float = param(1.0, 'slow force variation amplitude [N]', 0.0, 20.0)
-    force_offset_spread: float = param(0.3, 'std of a per-demo force offset [N]', 0.0, 10.0)
-    touch_force: float = param(1.0, 'force while touching before/after drawing [N]', 0.0, 20.0)
-    lift: float = param(0.03, 'pen distance from the board between demos [m]', 0.005, 0.3)
-    approach: float = param(1.2, 'time to move onto the board [s]', 0.1, 60.0)
-    settle: float = param(1.0, 'still time on the board before recording [s]', 0.0, 60.0)
-    ramp: float = param(0.5, 'press force ramp time [s]', 0.0, 60.0)
-    lead: float = param(0.2, 'still time at both ends of a recording [s]', 0.0, 60.0)
-    pause_min: float = param(0.3, 'shortest pause at a corner [s]', 0.0, 60.0)
-    pause_max: float = param(0.8, 'longest pause at a corner [s] (0: none)', 0.0, 60.0)
-    transit_speed: float = param(0.15, 'mean speed between demonstrations [m/s]', 0.01, 2.0)
-    transit_rot_speed: float = param(0.5, 'mean rotation speed between demos [rad/s]',
-                                     0.01, 5.0)
 
     def _maze(self):
         m = int(self.segments)
@@ -603,17 +631,6 @@ class DrawingTask:
                              1.0 - a1, rng.uniform(1.5, 3.0), rng.uniform(0, 2 * np.pi)),
             tilt_harmonics=(rng.uniform(-1, 1) * self.rot_spread, rng.uniform(0, 2 * np.pi),
                             rng.uniform(-1, 1) * self.rot_spread, rng.uniform(0, 2 * np.pi)))
-
-    def press_profile(self, progress, var):
-        """Intended pressing force [N] at drawing progress(es) in [0, 1].
-
-        ``force_mean + force_offset + force_variation * g(p)``, with ``g`` two slow
-        sines (0.5-1.5 and 1.5-3 periods over the maze) weighted to ``|g| <= 1``.
-        """
-        a1, f1, p1, a2, f2, p2 = var.force_harmonics
-        p = np.asarray(progress, dtype=float)
-        g = a1 * np.sin(2 * np.pi * f1 * p + p1) + a2 * np.sin(2 * np.pi * f2 * p + p2)
-        return self.force_mean + var.force_offset + self.force_variation * g
 
     def _orientation(self, progress, var):
         ay, py, az, pz = var.tilt_harmonics
@@ -687,7 +704,7 @@ class DrawingTask:
         if self._near_board(builder.last_position):   # on the board: lift first
             front = self._in_front(builder.last_position, p_front)
             builder.move_to(front, builder.last_quaternion, 0.8)
-        _contact_stroke(self, builder, k, motion, p_front, n, n, n)
+        self._contact_stroke(builder, k, motion, p_front, n, n, n)
         end = self._lifted(builder.last_position, self.lift)
         builder.move_to(end, builder.last_quaternion, 0.8)
         return motion
@@ -757,7 +774,7 @@ class WipingVariation:
 
 
 @dataclass(frozen=True)
-class WipingTask:
+class WipingTask(ContactTask):
     """Wipe over the cylinder (scene ``cylinder``) pressing the pen along the surface normal.
 
     The stroke is an arc of the cylinder's surface at constant ``y``
@@ -783,24 +800,8 @@ class WipingTask:
     speed_variation: float = param(0.2, 'pass speed +- fraction [-]', 0.0, 0.9)
     y_spread: float = param(0.008, 'std of the stroke y offset [m]', 0.0, 0.1)
     arc_spread: float = param(1.5, 'std of the offsets of the arc ends [deg]', 0.0, 10.0)
-    force_mean: float = param(5.0, 'mean pressing force along the normal [N]', 0.0, 50.0)
-    force_variation: float = param(1.0, 'slow force variation amplitude [N]', 0.0, 20.0)
-    force_offset_spread: float = param(0.3, 'std of a per-demo force offset [N]', 0.0, 10.0)
-    touch_force: float = param(1.0, 'force while touching before/after wiping [N]', 0.0, 20.0)
-    lift: float = param(0.03, 'pen distance from the surface between demos [m]', 0.005, 0.3)
-    approach: float = param(1.2, 'time to move onto the surface [s]', 0.1, 60.0)
-    settle: float = param(1.0, 'still time on the surface before recording [s]', 0.0, 60.0)
-    ramp: float = param(0.5, 'press force ramp time [s]', 0.0, 60.0)
-    lead: float = param(0.2, 'still time at both ends of a recording [s]', 0.0, 60.0)
     pause_min: float = param(0.2, 'shortest pause at a turn [s]', 0.0, 60.0)
     pause_max: float = param(0.5, 'longest pause at a turn [s] (0: none)', 0.0, 60.0)
-    transit_speed: float = param(0.15, 'mean speed between demonstrations [m/s]', 0.01, 2.0)
-    transit_rot_speed: float = param(0.5, 'mean rotation speed between demos [rad/s]',
-                                     0.01, 5.0)
-
-    #: the drawing task's force profile (same fields: force_mean, force_variation;
-    #: the variation's force_offset, force_harmonics)
-    press_profile = DrawingTask.press_profile
 
     def variation(self, rng):
         """Draw one :class:`WipingVariation` (normals clipped at 2 sigma)."""
@@ -871,7 +872,7 @@ class WipingTask:
         last = builder.last_position
         if np.hypot(*(last - scenes.CYLINDER_CENTER)[[0, 2]]) < out - 1e-6:   # lift first
             builder.move_to(self._radial_out(last, out), builder.last_quaternion, 0.8)
-        _contact_stroke(self, builder, k, motion, p_front, n0, motion.press_direction, n1)
+        self._contact_stroke(builder, k, motion, p_front, n0, motion.press_direction, n1)
         builder.move_to(builder.last_position - self.lift * n1, builder.last_quaternion, 0.8)
         return motion
 
