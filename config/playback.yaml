@@ -16,9 +16,12 @@ playback:
     goal: []
     # duration tau of the reproduction [s]; 0 = the learned one
     duration: 0.0
-    # stiffness: K_var from sigma by (27); K_min, K_max, K_const: a constant level
-    # (the Table 1 comparison)
-    stiffness_mode: K_var
+    # stiffness over time: K_var from sigma by (27); K_min, K_max, K_const: a constant
+    # level (the Table 1 comparison)
+    stiffness_profile: K_var
+    # deprecated name of stiffness_profile: if set, used instead of it, with a
+    # warning; empty = not set
+    stiffness_mode: ''
     # start at the latest franka/ee_pose (false: at the learned start pose)
     start_from_current: true
     # largest age [s, wall time] of franka/ee_pose at start with start_from_current

@@ -409,3 +409,21 @@ def test_reproduction_mapped_onto_a_tilted_surface(tmp_path, ros):
     assert err.max() < 1e-9
     assert f'turned {np.degrees(r.magnitude()):.1f} deg from the demonstrated one ' \
         '(identified)' in node.log_text(), node.log_text()
+
+
+def test_the_stiffness_profile_parameter_takes_its_deprecated_name_with_a_warning():
+    """stiffness_profile is the parameter; stiffness_mode, its old name, still works when
+    set (it wins, with one warning) and is checked against the same choices."""
+    from lfd_ros.nodes.playback import PARAMS, stiffness_profile
+    warned = []
+    assert stiffness_profile({'stiffness_profile': 'K_min', 'stiffness_mode': ''},
+                             warned.append) == 'K_min'
+    assert warned == []
+    assert stiffness_profile({'stiffness_profile': 'K_min', 'stiffness_mode': 'K_max'},
+                             warned.append) == 'K_max'
+    assert len(warned) == 1 and 'stiffness_mode is deprecated' in warned[0]
+    assert PARAMS['stiffness_profile'].default == 'K_var'
+    assert PARAMS['stiffness_mode'].default == ''
+    assert PARAMS['stiffness_mode'].check('stiffness_mode', 'K_const') == 'K_const'
+    with pytest.raises(ValueError):
+        PARAMS['stiffness_mode'].check('stiffness_mode', 'K_huge')

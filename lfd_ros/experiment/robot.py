@@ -339,7 +339,7 @@ class RobotExperiment:
         mode = self.spec.variant_mode(variant)[0]
         hold = self.hold_after if hold is None else hold
         goal_param = [] if goal is None else [*goal[0], *Q.xyzw_from_wxyz(goal[1])]
-        client.set_params('playback', {'stiffness_mode': mode, 'goal': goal_param,
+        client.set_params('playback', {'stiffness_profile': mode, 'goal': goal_param,
                                        'hold_after': float(hold)})
         client.call('/recorder/start')
         client.setpoints.clear()

@@ -15,7 +15,7 @@ frame, or empty for the learned goal) and ``duration`` (0: the learned tau). The
   has no wrench),
 * ``/lfd/stiffness`` (std_msgs/Float64MultiArray, 6 values: diagonal K for x, y, z
   [N/m] and rx, ry, rz [Nm/rad]; 36, the 6x6 row major in base axes, for a model learned
-  with ``stiffness.model: full``) from sigma by (27) (``stiffness_mode`` K_var), or a
+  with ``stiffness.model: full``) from sigma by (27) (``stiffness_profile`` K_var), or a
   constant level (K_min, K_max, K_const: the Table 1 comparison).
 
 Setpoint ``k`` is published at ``t_start + k / rate`` on the node clock, stamped
@@ -112,7 +112,7 @@ from lfd_ros.ros.conversions import (fill_pose_msg, fill_wrench_msg, pose_from_m
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
-__all__ = ['Playback', 'main', 'PARAMS']
+__all__ = ['Playback', 'main', 'PARAMS', 'stiffness_profile']
 
 NODE = 'playback'
 _NS = 1_000_000_000
@@ -134,9 +134,12 @@ PARAMS = {
                       'learned goal', type='double_array', size=(0, 7)),
     'duration': ParamSpec(0.0, 'duration tau of the reproduction [s]; 0 = the learned one',
                           0.0, 3600.0),
-    'stiffness_mode': ParamSpec('K_var', 'stiffness: K_var from sigma by (27); K_min, '
-                                'K_max, K_const: a constant level (the Table 1 comparison)',
-                                choices=STIFFNESS_MODES),
+    'stiffness_profile': ParamSpec('K_var', 'stiffness over time: K_var from sigma by '
+                                   '(27); K_min, K_max, K_const: a constant level (the '
+                                   'Table 1 comparison)', choices=STIFFNESS_MODES),
+    'stiffness_mode': ParamSpec('', 'deprecated name of stiffness_profile: if set, used '
+                                'instead of it, with a warning; empty = not set',
+                                choices=('',) + tuple(STIFFNESS_MODES)),
     'start_from_current': ParamSpec(True, 'start at the latest franka/ee_pose (false: at '
                                     'the learned start pose)'),
     'pose_timeout': ParamSpec(0.5, 'largest age [s, wall time] of franka/ee_pose at start '
@@ -203,6 +206,18 @@ PARAMS = {
         0.0, 'stiffness on the force-controlled axes of S [N/m, Nm/rad]: 0 = none, as '
         'lfd_controller (crisp adds the wrench to its impedance)', 0.0, 5000.0),
 }
+
+
+def stiffness_profile(params, warn):
+    """The stiffness profile of a reproduction: ``stiffness_profile``, or the deprecated
+    ``stiffness_mode`` if that is set (``warn`` receives one line saying so)."""
+    old = params.get('stiffness_mode', '')
+    if old:
+        warn(f"parameter stiffness_mode is deprecated, use stiffness_profile (taking "
+             f"stiffness_mode {old!r} over stiffness_profile "
+             f"{params['stiffness_profile']!r})")
+        return old
+    return params['stiffness_profile']
 
 
 class Playback(Node):
@@ -413,12 +428,13 @@ class Playback(Node):
                                     max_substep=max_substep)
         rate = float(p['rate'])
         crisp = self._crisp_settings(p) if self.output == 'crisp' else None
-        if crisp and crisp['values'] == 6 and model.full_stiffness(p['stiffness_mode']):
+        profile = stiffness_profile(p, self.get_logger().warning)
+        if crisp and crisp['values'] == 6 and model.full_stiffness(profile):
             raise ValueError(f'{path}: a full stiffness model (stiffness.model full) needs '
                              'crisp.stiffness_values 36 (or 0 with crisp.frame '
                              'end_effector)')
         self._publish_selection(model, path)
-        self._run = _Run(model, stepper, rate, p['stiffness_mode'],
+        self._run = _Run(model, stepper, rate, profile,
                          self.get_clock().now().nanoseconds,
                          0 if crisp else int(round(float(p['lookahead']) * _NS)),
                          stepper.tau + float(p['hold_after']), crisp)
@@ -432,7 +448,7 @@ class Playback(Node):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(1.0 / rate, self._on_tick)
         msg = (f'playing {path} (task {model.task or "?"}): tau {stepper.tau:.3f} s + hold '
-               f'{p["hold_after"]:g} s at {rate:g} Hz, {p["stiffness_mode"]}, start '
+               f'{p["hold_after"]:g} s at {rate:g} Hz, {profile}, start '
                f'{"current pose" if start_p is not None else "learned"}, goal '
                f'{"parameter" if goal_p is not None else "learned"}{surface_msg}; S in '
                f'{p["constraint_frame"]} axes')

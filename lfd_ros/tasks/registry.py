@@ -44,7 +44,7 @@ __all__ = ['PLUGIN_GROUP', 'PLUGIN_ENV', 'STIFFNESS_MODES', 'Scene', 'Task', 'Ge
 PLUGIN_GROUP = 'lfd_ros.tasks'
 #: Environment variable: comma-separated modules that register tasks when imported.
 PLUGIN_ENV = 'LFD_ROS_TASK_PLUGINS'
-#: Stiffness modes of playback (``stiffness_mode``), the first part of a variant name.
+#: Stiffness profiles of playback (``stiffness_profile``), the first part of a variant name.
 STIFFNESS_MODES = ('K_var', 'K_min', 'K_max')
 
 _N_JOINTS = 7
