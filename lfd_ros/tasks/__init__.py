@@ -9,12 +9,12 @@ the first look-up. ``python -m lfd_ros.tasks`` lists what is registered.
 """
 from lfd_ros.tasks.registry import (HOME_Q, PLUGIN_ENV, PLUGIN_GROUP, STIFFNESS_MODES,
                                     Generalisation, PlanParam, Report, Scene, Task, get_scene,
-                                    get_task, home_q, load_plugins, param, plan_parameters, register_scene,
-                                    register_task, resolve, scene_names, task_names,
-                                    unregister_scene, unregister_task)
+                                    get_task, home_q, load_plugins, param, plan_parameters,
+                                    register_scene, register_task, resolve, scene_names,
+                                    task_names, unregister_scene, unregister_task)
 from lfd_ros.tasks import builtin  # noqa: F401  (registers the thesis' scenes and tasks)
 
-__all__ = ['HOME_Q', 'PLUGIN_ENV', 'PLUGIN_GROUP', 'STIFFNESS_MODES', 'Generalisation', 'PlanParam',
-           'Report', 'Scene', 'Task', 'get_scene', 'get_task', 'home_q', 'load_plugins',
-           'param', 'plan_parameters', 'register_scene', 'register_task', 'resolve',
-           'scene_names', 'task_names', 'unregister_scene', 'unregister_task']
+__all__ = ['HOME_Q', 'PLUGIN_ENV', 'PLUGIN_GROUP', 'STIFFNESS_MODES', 'Generalisation',
+           'PlanParam', 'Report', 'Scene', 'Task', 'get_scene', 'get_task', 'home_q',
+           'load_plugins', 'param', 'plan_parameters', 'register_scene', 'register_task',
+           'resolve', 'scene_names', 'task_names', 'unregister_scene', 'unregister_task']
