@@ -242,3 +242,35 @@ def test_model_file_written_by_the_previous_release_loads_and_rolls_out_the_same
         for k in a.files:
             if k not in ('meta', 'version'):
                 np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_the_in_memory_model_and_its_file_are_apart(tmp_path):
+    """core.model.LfDModel has no file I/O; io.model_file saves and loads it unchanged.
+    core.learning.learn takes S as an argument (default zeros); lfd_ros.pipeline.learn
+    takes it from the task registry and gives a model that saves itself."""
+    import dataclasses
+    from lfd_ros.core import model as core_model
+    from lfd_ros.core.learning import learn as core_learn
+    from lfd_ros.io.model_file import load_model, save_model
+    from lfd_ros.pipeline import learn
+    from lfd_ros.tasks import get_task
+    demos = watering_demonstrations(n_demos=2, duration=3.0, seed=5)
+    pure = core_learn(demos, task='drawing')
+    assert type(pure) is core_model.LfDModel and not hasattr(pure, 'save')
+    np.testing.assert_array_equal(pure.selection, np.zeros(6))
+    s = np.asarray(get_task('drawing').selection, dtype=float)
+    assert s.any()
+    np.testing.assert_array_equal(core_learn(demos, task='drawing', selection=s).selection, s)
+    full = learn(demos, task='drawing')
+    assert isinstance(full, LfDModel)
+    np.testing.assert_array_equal(full.selection, s)
+    for f in dataclasses.fields(core_model.LfDModel):
+        if f.name not in ('selection', 'meta'):
+            a, b = getattr(pure, f.name), getattr(full, f.name)
+            if isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b)
+    back = load_model(save_model(pure, str(tmp_path / 'm.npz')))
+    assert isinstance(back, LfDModel) and back.task == 'drawing'
+    want, got = pure.rollout(dt=0.01), back.rollout(dt=0.01)
+    np.testing.assert_array_equal(got.position, want.position)
+    np.testing.assert_array_equal(got.stiffness, want.stiffness)
