@@ -8,7 +8,7 @@ import sys
 from lfd_ros.cli.common import run, warn_printer
 from lfd_ros.core.learning import LEARNER_PARAMS, LEARNING_PARAMS
 from lfd_ros.io.params import load_params
-from lfd_ros.pipeline import learn_from_paths  # noqa: F401  (also this module's API)
+from lfd_ros.pipeline import learn_from_paths
 
 PROG = 'lfd-learn'
 
