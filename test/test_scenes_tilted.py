@@ -305,3 +305,28 @@ def test_a_demonstration_presses_along_the_normal_as_it_slides(name, params):
     assert max(cone) < np.degrees(np.arctan(0.2)) + 4.0
     if name == 'wiping':
         assert turn > 30.0
+
+
+def test_the_registry_gives_each_contact_scene_its_surface():
+    """Scene.surface: the boards' poses are board_pose's (upright, tilted by TILT); the
+    cylinder's normals at surface points are cylinder_surface's (an independent
+    parametrisation: angle -> point and normal); scenes without a surface give None."""
+    up = get_scene('whiteboard').surface_geometry()
+    tilted = get_scene('whiteboard_tilted').surface_geometry()
+    np.testing.assert_array_equal(up.rotation, np.eye(3))
+    assert tuple(tilted.tilt_deg) == tuple(TILT)
+    ref = scenes.board_pose(*TILT)
+    np.testing.assert_array_equal(tilted.rotation, ref.rotation)
+    np.testing.assert_array_equal(tilted.origin, ref.origin)
+    pts = np.random.default_rng(2).normal(size=(4, 3))
+    np.testing.assert_array_equal(tilted.normal_at(pts), np.tile(ref.normal, (4, 1)))
+    # the rotation about y then z of base +x
+    want = Rotation.from_euler('z', TILT[1], degrees=True).apply(
+        Rotation.from_euler('y', TILT[0], degrees=True).apply([1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(tilted.normal_at(pts[:1])[0], want, atol=1e-12)
+    angles = np.radians([0.0, 20.0, 45.0, 80.0])
+    p, n = scenes.cylinder_surface(angles, y=0.1)
+    np.testing.assert_allclose(get_scene('cylinder').surface_geometry().normal_at(p), n,
+                               atol=1e-12)
+    assert get_scene('empty').surface_geometry() is None
+    assert get_scene('watering').surface_geometry() is None
