@@ -562,3 +562,22 @@ def test_bad_inputs_raise_clear_errors(demo, dmp):
     for call, words in cases:
         with pytest.raises(ValueError, match=words):
             call()
+
+
+def test_one_argument_check_for_vectors_and_arrays(dmp):
+    """core.checks.finite_array(what, value, shape): the one check of the DMP, its stepper,
+    the task registry and lfd_sim's vector parameters."""
+    from lfd_ros.core.checks import finite_array, unit_quaternions
+    np.testing.assert_array_equal(finite_array('v', [1, 2, 3], 3), [1.0, 2.0, 3.0])
+    for bad in ([1, 2], [1, np.nan, 2], 'abc'):
+        with pytest.raises(ValueError, match=r'^v: expected 3 finite numbers'):
+            finite_array('v', bad, 3)
+    with pytest.raises(ValueError, match=r'^m: expected shape \(2, 3\), got \(3, 2\)'):
+        finite_array('m', np.zeros((3, 2)), (2, 3))
+    with pytest.raises(ValueError, match='^m: contains NaN or inf'):
+        finite_array('m', np.full((2, 3), np.inf), (2, 3))
+    np.testing.assert_array_equal(unit_quaternions('q', [1.0, 0, 0, 0], (4,)), [1, 0, 0, 0])
+    with pytest.raises(ValueError, match='^q: not a unit quaternion'):
+        unit_quaternions('q', [2.0, 0, 0, 0], (4,))
+    with pytest.raises(ValueError, match='^start_position: expected 3 finite numbers'):
+        dmp.rollout(start_position=[0.0, 0.0])
