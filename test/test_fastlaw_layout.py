@@ -75,7 +75,8 @@ def test_refused_backend_c_raises_with_the_reason(monkeypatch):
 def test_accepted_backend_equals_numpy():
     """With the right layout the C tick is used and equals the numpy law (1e-10, as
     test_control_law's sequence test), on a selection, a tracking reference and a frame."""
-    from lfd_ros.core.robot_model import HOME_Q, RobotModel
+    from lfd_ros.core.robot_model import RobotModel
+    from lfd_ros.tasks import HOME_Q
     robot = RobotModel('none')
     with warnings.catch_warnings():
         warnings.simplefilter('error')             # no refusal warning on the real layout

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros.ros import qos
 from lfd_ros.core import quaternion as Q
-from lfd_ros.cli.learn import learn_from_paths
-from lfd_ros.core.learning import learn
+from lfd_ros.pipeline import learn_from_paths
+from lfd_ros.pipeline import learn
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
 from lfd_ros.io.params import default_params
@@ -143,7 +143,7 @@ def _start_when_ready(h, timeout=15.0, wait_for=('no /clock', 'no /franka/ee_pos
 
 def _generalised_poses(model):
     """The thesis' generalisation test: start +0.05 m x, +pi/66 about y; goal +0.15 m z,
-    -pi/16 about y (SPEC.md)."""
+    -pi/16 about y (thesis 4.2.3)."""
     dmp = model.dmp
     start = (dmp.start_position_ + [0.05, 0.0, 0.0],
              Q.multiply(Q.quat_from_rotvec([0.0, np.pi / 66, 0.0]), dmp.start_quaternion_))
@@ -409,3 +409,21 @@ def test_reproduction_mapped_onto_a_tilted_surface(tmp_path, ros):
     assert err.max() < 1e-9
     assert f'turned {np.degrees(r.magnitude()):.1f} deg from the demonstrated one ' \
         '(identified)' in node.log_text(), node.log_text()
+
+
+def test_the_stiffness_profile_parameter_takes_its_deprecated_name_with_a_warning():
+    """stiffness_profile is the parameter; stiffness_mode, its old name, still works when
+    set (it wins, with one warning) and is checked against the same choices."""
+    from lfd_ros.nodes.playback import PARAMS, stiffness_profile
+    warned = []
+    assert stiffness_profile({'stiffness_profile': 'K_min', 'stiffness_mode': ''},
+                             warned.append) == 'K_min'
+    assert warned == []
+    assert stiffness_profile({'stiffness_profile': 'K_min', 'stiffness_mode': 'K_max'},
+                             warned.append) == 'K_max'
+    assert len(warned) == 1 and 'stiffness_mode is deprecated' in warned[0]
+    assert PARAMS['stiffness_profile'].default == 'K_var'
+    assert PARAMS['stiffness_mode'].default == ''
+    assert PARAMS['stiffness_mode'].check('stiffness_mode', 'K_const') == 'K_const'
+    with pytest.raises(ValueError):
+        PARAMS['stiffness_mode'].check('stiffness_mode', 'K_huge')

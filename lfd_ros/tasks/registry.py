@@ -27,21 +27,24 @@ import importlib
 import math
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
 
+from lfd_ros.core.checks import finite_array
+
 __all__ = ['PLUGIN_GROUP', 'PLUGIN_ENV', 'STIFFNESS_MODES', 'Scene', 'Task', 'Generalisation',
            'Report', 'PlanParam', 'param', 'plan_parameters', 'register_scene', 'register_task',
            'unregister_scene', 'unregister_task', 'get_scene', 'get_task', 'scene_names',
-           'task_names', 'home_q', 'resolve', 'load_plugins']
+           'task_names', 'home_q', 'HOME_Q', 'resolve', 'load_plugins']
 
 #: Entry-point group of task plugins (a module that registers, or a callable to call).
 PLUGIN_GROUP = 'lfd_ros.tasks'
 #: Environment variable: comma-separated modules that register tasks when imported.
 PLUGIN_ENV = 'LFD_ROS_TASK_PLUGINS'
-#: Stiffness modes of playback (``stiffness_mode``), the first part of a variant name.
+#: Stiffness profiles of playback (``stiffness_profile``), the first part of a variant name.
 STIFFNESS_MODES = ('K_var', 'K_min', 'K_max')
 
 _N_JOINTS = 7
@@ -66,13 +69,6 @@ def resolve(ref):
         except AttributeError:
             raise ValueError(f'reference {ref!r}: {module} has no {attr}') from None
     return obj
-
-
-def _vector(value, n, what):
-    v = tuple(float(x) for x in value)
-    if len(v) != n or not all(math.isfinite(x) for x in v):
-        raise ValueError(f'{what}: expected {n} finite numbers, got {value!r}')
-    return v
 
 
 # ----------------------------------------------------------------------------- plan params
@@ -133,6 +129,10 @@ class Scene:
         scene's bodies to the MuJoCo model (``world`` is a
         ``sim_bridge.sim.mujoco_model.SceneWorld``); None = the floor only.
     description : str
+    surface : callable, ``'module:function'`` or None. ``surface()`` gives the scene's
+        contact surface: ``normal_at(points (n, 3) [m])`` -> inward unit normals (n, 3)
+        in base, and for a plane its pose (``origin`` [m], ``rotation``, ``quaternion``
+        wxyz, ``tilt_deg``); None = no contact surface.
     """
 
     name: str
@@ -140,17 +140,22 @@ class Scene:
     home_q: tuple
     geometry: object = None
     description: str = ''
+    surface: object = None
 
     def __post_init__(self):
         if not self.name or not isinstance(self.name, str):
             raise ValueError(f'scene name {self.name!r}: expected a non-empty string')
-        object.__setattr__(self, 'home_q', _vector(self.home_q, _N_JOINTS,
-                                                   f'scene {self.name}: home_q'))
+        object.__setattr__(self, 'home_q', tuple(finite_array(
+            f'scene {self.name}: home_q', self.home_q, _N_JOINTS).tolist()))
 
     def build_geometry(self, world):
         """Add the scene's bodies to ``world`` (resolves ``geometry``; None: nothing)."""
         if self.geometry is not None:
             resolve(self.geometry)(world)
+
+    def surface_geometry(self):
+        """The scene's contact surface (resolves ``surface``), or None."""
+        return None if self.surface is None else resolve(self.surface)()
 
 
 # ------------------------------------------------------------------------ generalisation
@@ -192,8 +197,8 @@ class Generalisation:
 
     def __post_init__(self):
         for name in ('start_offset', 'start_rotation', 'goal_offset', 'goal_rotation'):
-            object.__setattr__(self, name, _vector(getattr(self, name), 3,
-                                                   f'generalisation: {name}'))
+            object.__setattr__(self, name, tuple(finite_array(
+                f'generalisation: {name}', getattr(self, name), 3).tolist()))
 
     def apply(self, start_position, start_quaternion, goal_position, goal_quaternion):
         """((start position, quaternion), (goal position, quaternion)) of the test,
@@ -339,13 +344,13 @@ class Task:
         if not self.name or not isinstance(self.name, str) or '/' in self.name:
             raise ValueError(f'task name {self.name!r}: expected a plain non-empty string')
         what = f'task {self.name}'
-        sel = _vector(self.selection, 6, f'{what}: selection')
+        sel = tuple(finite_array(f'{what}: selection', self.selection, 6).tolist())
         if any(s not in (0.0, 1.0) for s in sel):
             raise ValueError(f'{what}: selection {sel}: expected 0 or 1 per axis')
         object.__setattr__(self, 'selection', sel)
         if self.home_q is not None:
-            object.__setattr__(self, 'home_q', _vector(self.home_q, _N_JOINTS,
-                                                       f'{what}: home_q'))
+            object.__setattr__(self, 'home_q', tuple(finite_array(
+                f'{what}: home_q', self.home_q, _N_JOINTS).tolist()))
         if self.press_axis is None:
             forced = [i for i in range(3) if sel[i]]
             object.__setattr__(self, 'press_axis', forced[0] if len(forced) == 1 else None)
@@ -533,3 +538,27 @@ def home_q(name):
         raise ValueError(f'no home configuration for {name!r}; known: '
                          f'{", ".join(task_names() + scene_names())}')
     return np.array(entry.home_q, dtype=float)
+
+
+class _HomeConfigurations(Mapping):
+    """Read-only view ``name -> home configuration (7,) [rad]`` of the registered scenes
+    and tasks (:func:`home_q`); each look-up is a copy."""
+
+    def _names(self):
+        return tuple(dict.fromkeys(scene_names() + task_names()))
+
+    def __getitem__(self, name):
+        try:
+            return home_q(name)
+        except ValueError:
+            raise KeyError(name) from None
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __len__(self):
+        return len(self._names())
+
+
+#: Home configurations by scene or task name (a view of the registry).
+HOME_Q = _HomeConfigurations()
