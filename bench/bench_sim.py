@@ -11,6 +11,10 @@ Prints, each with its ratio to 1 kHz real time:
    /joint_states with a zero command; lfd_sim then publishes /clock and joint_states,
    wrench and pose only have no subscriber). Then with an echo that also subscribes to
    the wrench, the pose and /clock, as a controller plus a recorder would.
+4. ``realtime``: ``lfd_sim`` in ``mode:=realtime`` with joint_states / wrench / pose at
+   1000 / 500 / 250 Hz, received by a passive best-effort subscriber in this process:
+   messages received per wall second and published per wall second (from the stamps),
+   against the rates set (test_sim_node checks only the stamps' grid, not the rates).
 
 Target (issue 3): lockstep >= 2 kHz. Run: ``python bench/bench_sim.py [--seconds 5]``.
 """
@@ -150,6 +154,55 @@ def bench_lockstep(seconds, params, listen='minimal'):
             echo.wait()
 
 
+REALTIME_RATES = {'joint_states': 1000.0, 'ft_sensor/wrench': 500.0, 'franka/ee_pose': 250.0}
+
+
+def bench_realtime_rates(seconds):
+    """{topic: (received per wall s, published per wall s from the stamps)} of a realtime
+    lfd_sim, seen by a passive subscriber (the sim holds itself without commands)."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    types = {'joint_states': JointState, 'ft_sensor/wrench': WrenchStamped,
+             'franka/ee_pose': PoseStamped}
+    with ProcessGroup() as group:
+        sim = group.start('lfd_sim', params={
+            'mode': 'realtime', 'scene': 'empty', 'stats_period': 10.0,
+            'joint_states_rate': 1000.0, 'wrench_rate': 500.0, 'ee_pose_rate': 250.0})
+        if not wait_until(lambda: 'lfd_sim: scene' in sim.log_text() or not sim.alive(), 60):
+            raise RuntimeError('lfd_sim did not start:\n' + sim.log_text())
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=group.domain_id)
+        node = rclpy.create_node('bench_realtime_rates', context=ctx)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        seen = {t: [] for t in types}
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic, typ in types.items():
+            node.create_subscription(typ, topic, lambda m, box=seen[topic]: box.append(
+                (time.monotonic(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), deep)
+        try:
+            end = time.monotonic() + 2.0 + seconds
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+    out = {}
+    for topic, msgs in seen.items():
+        msgs = [m for m in msgs if m[0] >= msgs[0][0] + 2.0] if msgs else []   # warm-up
+        if len(msgs) < 2:
+            out[topic] = (0.0, 0.0)
+            continue
+        wall = msgs[-1][0] - msgs[0][0]
+        out[topic] = ((len(msgs) - 1) / wall, (msgs[-1][1] - msgs[0][1]) * REALTIME_RATES[topic]
+                      / wall)
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=5.0, help='measurement window [s]')
@@ -166,6 +219,10 @@ def main(argv=None):
     ping = rows[1][1]
     for name, rate in rows:
         print(f'{name:44s} {rate:10.0f} {rate / 1000.0:8.2f} {rate / ping:11.2f}')
+    print(f'{"realtime lfd_sim, passive subscriber":44s} {"set Hz":>10s} {"received":>8s} '
+          f'{"published":>11s}')
+    for topic, (received, published) in bench_realtime_rates(args.seconds).items():
+        print(f'  {topic:42s} {REALTIME_RATES[topic]:10.0f} {received:8.0f} {published:11.0f}')
     lockstep = rows[2][1]
     print(f'target lockstep >= 2 kHz: {"met" if lockstep >= 2000 else "NOT met"} '
           f'({lockstep / 1000:.2f} kHz); load average now {os.getloadavg()[0]:.2f}')
