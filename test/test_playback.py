@@ -5,6 +5,7 @@ the current pose), so the playback runs in simulated time and setpoint k (stamp
 t_start + k / rate) is compared with the CSV row t = k / rate.
 """
 import os
+import re
 import subprocess
 import sys
 
@@ -119,6 +120,19 @@ class _Setpoints:
         return np.round(k).astype(int), np.array(rows)
 
 
+def _wait_done(sp, sim, seconds, n_states=None):
+    """Wait for the playback's ``done`` (and ``n_states`` states): while FakeSim publishes
+    ``seconds`` of simulated time (the run's own length: a loaded machine slows FakeSim's
+    clock, not the run), then up to 60 s of wall time more. Bounds a hang, not the
+    machine's speed."""
+    def done():
+        states = sp.states()
+        return states[-1:] == ['done'] and (n_states is None or len(states) == n_states)
+    t0 = sim.now
+    wait_until(lambda: done() or sim.now >= t0 + seconds, 600.0)
+    assert wait_until(done, 60.0), sp.states()
+
+
 def _start_playback(group, h, model_path, **params):
     p = {'model_path': model_path, 'use_sim_time': True, 'rate': RATE}
     p.update(params)
@@ -157,7 +171,8 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     model_path = pressing_model_path
     model = LfDModel.load(model_path)
     start, goal = _generalised_poses(model)
-    sims.append(FakeSim(h, pose_fn=lambda t: start).start())
+    sim = FakeSim(h, pose_fn=lambda t: start).start()
+    sims.append(sim)
     sp = _Setpoints(h)
     duration, hold = 3.0, 1.0
     node = _start_playback(group, h, model_path, goal=_ros_pose(*goal), duration=duration,
@@ -166,7 +181,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     resp = _start_when_ready(h)
     assert resp.success, resp.message + node.log_text()
     assert 'start current pose, goal parameter' in resp.message
-    assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
+    _wait_done(sp, sim, duration + hold)
     assert sp.states() == ['idle', 'running', 'done']
     ks, got = sp.table()
     csv = _rollout_csv(model_path, str(tmp_path / 'r.csv'), 1.0 / RATE, 'K_var',
@@ -176,8 +191,12 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
         (f'received steps {ks[:3]} .. {ks[-3:]} ({len(ks)}), rollout {len(csv)} rows; '
          f'states {sp.states()}')
     # a late tick (loaded machine) re-sends the setpoints it passed that are still ahead of
-    # the clock (lookahead 0.15 s: all of them for a stall shorter than that), never one twice
-    assert len(ks) >= 0.95 * len(csv) and np.all(np.diff(ks) > 0)
+    # the clock (lookahead 0.15 s: all of them for a stall shorter than that), never one
+    # twice: every setpoint is there, or a gap is one of the late ticks the node counted
+    assert np.all(np.diff(ks) > 0)
+    log = wait_log(node, ' late tick(s)', 30.0)
+    late = int(re.search(r'done: t = [0-9.]+ s, (\d+) late tick', log).group(1))
+    assert np.sum(np.diff(ks) > 1) <= late, (late, ks[np.flatnonzero(np.diff(ks) > 1)])
     np.testing.assert_allclose(csv[ks, 0], ks / RATE, atol=1e-9)
     err = np.abs(got - csv[ks, 1:20])
     print(f'\nplayback vs lfd-rollout CSV: {len(ks)} of {len(csv)} setpoints, max |diff| '
@@ -195,7 +214,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
                                                   goal=[], duration=1.0, hold_after=0.0))
     resp = h.call('/playback/start')
     assert resp.success, resp.message
-    assert wait_until(lambda: sp.states()[-1:] == ['done'] and len(sp.state) == 5, 30.0)
+    _wait_done(sp, sim, 1.0, n_states=5)
     ks, got = sp.table()
     csv = _rollout_csv(model_path, str(tmp_path / 'r2.csv'), 1.0 / RATE, 'K_min',
                        start=_ros_pose(*start), duration=1.0)
@@ -227,14 +246,14 @@ def test_goal_change_is_continuous_and_bad_goals_rejected(model_path, tmp_path, 
 
     g0, qg0 = model.dmp.goal_position_, model.dmp.goal_quaternion_
     new_goal = (g0 + [0.0, 0.05, 0.10], Q.multiply(Q.quat_from_rotvec([np.pi / 20, 0, 0]), qg0))
-    assert wait_until(lambda: sim.now - t_start > 0.4, 10.0)
+    assert wait_until(lambda: sim.now - t_start > 0.4, 60.0)
     goal_pub.publish(goal_msg(g0, [0.0, 0.0, 0.0, 0.0]))            # zero quaternion
     goal_pub.publish(goal_msg([np.nan, 0.0, 0.0], qg0))              # NaN position
     goal_pub.publish(goal_msg(g0 + 0.1, qg0, frame='tool'))          # another frame
-    assert wait_until(lambda: sim.now - t_start > 1.0, 10.0)
+    assert wait_until(lambda: sim.now - t_start > 1.0, 60.0)
     goal_pub.publish(goal_msg(*new_goal))
-    assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
-    log = wait_log(node, 'goal changed at t = ', 5.0)
+    _wait_done(sp, sim, duration + hold)
+    log = wait_log(node, 'goal changed at t = ', 30.0)
     assert log.count('/lfd/goal_pose rejected') == 3, log
     for reason in ('zero quaternion', 'non-finite', "frame 'tool'"):
         assert reason in log
@@ -245,8 +264,10 @@ def test_goal_change_is_continuous_and_bad_goals_rejected(model_path, tmp_path, 
                        t_end=duration + hold)
     dev = np.abs(got[:, :7] - csv[ks, 1:8]).max(axis=1)
     k_dev = ks[np.argmax(dev > 1e-7)]  # the stepper and the rollout agree to rounding
-    # the rejected goals (at ~0.4 s) changed nothing: the CSV up to the real change (~1 s)
-    assert 0.9 * RATE <= k_dev <= 1.5 * RATE, k_dev
+    # the rejected goals (at ~0.4 s) changed nothing: the CSV up to the real change, sent
+    # after 1 s (taken when it arrived: during the motion, a late arrival on a loaded
+    # machine aside)
+    assert 0.9 * RATE <= k_dev <= ks[-1] - 25, k_dev
 
     # after the change: exactly the stepper with set_goal at that step (an offline replay)
     def replay(k_change):
@@ -365,7 +386,8 @@ def test_reproduction_mapped_onto_a_tilted_surface(tmp_path, ros):
     rot = Rotation.from_euler('zy', [20.0, 30.0], degrees=True)
     q_n = Q.multiply(Q.wxyz_from_xyzw(rot.as_quat()), q_d)
     p_n = p_d + np.array([0.02, 0.01, -0.03])
-    sims.append(FakeSim(h).start())
+    sim = FakeSim(h).start()
+    sims.append(sim)
     sp = _Setpoints(h)
     frames = h.collect(QuaternionStamped, '/lfd/constraint_frame', qos.SETPOINT)
     hold = 0.5
@@ -374,7 +396,7 @@ def test_reproduction_mapped_onto_a_tilted_surface(tmp_path, ros):
     assert wait_until(lambda: sp.states() == ['idle'], 10.0), sp.states()
     resp = _start_when_ready(h)
     assert resp.success, resp.message + node.log_text()
-    assert wait_until(lambda: sp.states()[-1:] == ['done'], 60.0), sp.states()
+    _wait_done(sp, sim, float(model.dmp.tau_) + hold)
     ks, got = sp.table()
     rep = model.rollout(dt=1.0 / RATE, t_end=float(model.dmp.tau_) + hold)
     # the map T = T_n T_d^-1 by hand: R = R_n R_d^T, t = p_n - R p_d

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.bags import read_demonstration
 from lfd_ros.nodes.recorder import PairSampler
 
@@ -95,7 +96,7 @@ def _check_samples(msgs, sim, max_pair_age=0.006):
     assert len(msgs_wrench) == len(msgs_pose)
     assert np.array_equal(stamps, [_stamp_ns(m) for _, m in msgs_wrench])
     half = NS // (2 * int(RATE))
-    dts = []
+    dts, full = [], []
     for (_, pm), (_, wm) in zip(msgs_pose, msgs_wrench):
         t = (_stamp_ns(pm) - sim.t0_ns) / NS
         pos, quat = linear_pose(t)
@@ -108,14 +109,17 @@ def _check_samples(msgs, sim, max_pair_age=0.006):
             np.testing.assert_allclose(wm.wrench.force.x, fx_raw[win].mean(), rtol=0,
                                        atol=1e-9)
         dts.append(wm.wrench.force.x - t)
+        full.append(win.sum() == NS // int(RATE) // sim.step_ns)
         np.testing.assert_allclose([wm.wrench.force.y, wm.wrench.torque.z], [1.0, 0.3],
                                    rtol=0, atol=1e-12)
     dts = np.array(dts)
     assert np.all(np.abs(dts) <= max_pair_age + 1e-9), np.abs(dts).max()
     # FakeSim stamps wrenches 0.4 ms after the pose at 1 kHz: ten in each 10 ms window,
-    # their mean 0.1 ms before the pose, unless some were late or lost (on a loaded
-    # machine a third of them, seen: the bound is for the typical sample, not each)
-    assert np.median(np.abs(dts)) <= 2.0e-3 + 1e-9
+    # their mean 0.1 ms before the pose wherever the recorder received all ten (how many
+    # windows are complete is the machine's matter; the mean of the others is checked above)
+    full = np.array(full, bool)
+    np.testing.assert_allclose(dts[full], -0.5e-3 + sim.wrench_offset_ns / NS, rtol=0,
+                               atol=1e-9)
     return stamps / NS
 
 
@@ -251,23 +255,22 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     time.sleep(2.5)
     t_b = sim.now
     rec.signal(sig)
-    rc = rec.popen.wait(10)
+    rc = rec.popen.wait(60)
+    t_c = sim.now          # the recorder has stopped by now
     sim.stop()
     assert rc == 0, rec.log_text()
     bag = tmp_path / 'watering' / 'demo_001'
     msgs, custom = _read_bag(str(bag))
     stamps = _check_samples(msgs, sim)
     n = len(stamps)
-    # duration x rate, the duration known to the test up to the time its start
-    # request took (t_a - t_req, the recorder starts somewhere in between); a grid point
-    # with no pose received (a loaded machine) is a counted miss, checked below
+    # duration x rate: the recording started between the start request and its reply
+    # (t_req, t_a) and stopped between the signal and the recorder's exit (t_b, t_c), in
+    # FakeSim's time; a grid point with no pose received is a counted miss, checked below
     expected = (t_b - t_a) * RATE
-    slack = (t_a - t_req) * RATE
     n_grid = n + int(custom['missed_samples'])
-    # (3 %: a loaded machine starts and stops the recording a few ms late; the ends
-    # themselves are checked below)
-    assert -0.03 * expected - 1 <= n_grid - expected <= 0.03 * expected + slack + 1, (
-        n, expected, slack, stamps[0] - t_a, stamps[-1] - t_b)
+    # (the end within 20 ms of the signal: the drain, checked below)
+    assert (t_b - t_a - 0.02) * RATE - 1 <= n_grid <= (t_c - t_req) * RATE + 1, (
+        n_grid, t_req, t_a, t_b, t_c, stamps[0], stamps[-1])
     # the samples are exactly the grid selection applied to the poses the recorder
     # received (its raw topic): none missing, none extra, none duplicated
     raw = msgs['/raw/franka/ee_pose']
@@ -286,11 +289,16 @@ def test_signal_mid_recording_leaves_complete_bag(tmp_path, ros, sig):
     assert custom['task'] == 'watering' and float(custom['rate_hz']) == RATE
     assert custom['frame'] == 'base'
     assert custom['stop_reason'] == f'{signal.Signals(sig).name} received'
-    # the raw streams are there (how many of the 1 kHz messages a Python recorder receives
-    # on a busy 2-core VM is a matter of the machine; the invariants above are relative to
-    # what it received)
-    assert len(raw) >= 0.5 * (t_b - t_a) * 1000, len(raw)
-    assert len(msgs['/raw/ft_sensor/wrench']) >= 0.5 * (t_b - t_a) * 1000
+    # the raw streams are what FakeSim published, each message once and in order: the
+    # poses on its 1 ms grid, the wrenches 0.4 ms after, none from after the stop (how many
+    # of the 1 kHz messages a Python recorder receives on a busy machine is the machine's
+    # matter; the checks above are relative to what it received)
+    for topic, offset in (('/raw/franka/ee_pose', 0), ('/raw/ft_sensor/wrench',
+                                                       sim.wrench_offset_ns)):
+        t_raw = np.array([_stamp_ns(m) for _, m in msgs[topic]]) - sim.t0_ns - offset
+        assert len(t_raw) and np.all(np.diff(t_raw) > 0), topic
+        assert np.all(t_raw % sim.step_ns == 0), (topic, t_raw[t_raw % sim.step_ns != 0][:5])
+        assert t_raw[-1] <= (t_c - sim.t0_ns / NS) * NS + 1, topic
     print(f'\n{signal.Signals(sig).name}: {n} samples over {t_b - t_a:.3f} s sim time '
           f'(expected {expected:.1f}, error {100 * (n - expected) / expected:+.2f} %, '
           f'start request latency {1e3 * (t_a - t_req):.0f} ms), span '
@@ -371,12 +379,13 @@ def test_publisher_dies_mid_demo(tmp_path, ros):
     time.sleep(1.0)
     sim.silent.set()  # the publisher dies: no pose, no wrench (its clock goes on)
     t_death = sim.now
-    log = wait_log(rec, 'publisher gone', 3.0)
+    log = wait_log(rec, 'publisher gone', 30.0)     # (a bound on a hang only)
     assert 'publisher gone' in log and '/franka/ee_pose' in log
     time.sleep(0.3)
     sim.silent.clear()  # ... and comes back
     t_back = sim.now
-    time.sleep(0.5)
+    assert wait_until(lambda: sim.now >= t_back + 0.5, 60.0)   # 0.5 s published again
+    t_stop = sim.now
     stop = h.call('/recorder/stop')
     assert stop.success
     assert rec.alive()
@@ -393,7 +402,9 @@ def test_publisher_dies_mid_demo(tmp_path, ros):
     # its grid point: then the samples are the reference less that pose (seen in CI)
     _assert_grid(stamps, ref, custom)
     assert not np.any((stamps > t_death + 1e-9) & (stamps < t_back - 1e-9))
-    assert np.sum(stamps > t_death) >= 30  # samples resume with the publisher
+    # samples resume with the publisher, up to the stop request
+    assert stamps[-1] >= t_stop - 0.011 and np.any(stamps >= t_back - 1e-9), \
+        (stamps[-1], t_back, t_stop)
     assert int(custom['gap_count']) == ref_gaps >= 1
     missed = int(custom['missed_samples'])
     # the grid points between the last sample before the death and the first after the
