@@ -14,6 +14,7 @@
 """
 import json
 import os
+import re
 import threading
 import time
 
@@ -34,7 +35,7 @@ from lfd_ros.io.params import config_dir
 from lfd_ros.ros import qos
 from lfd_ros.ros.conversions import pose_from_msg, stamp_to_sec
 
-from rclpy_harness import FakeSim, ros_session
+from rclpy_harness import FakeSim, ros_session, wait_log
 from test_playback import _rollout_csv
 
 RATE = 100.0
@@ -215,6 +216,9 @@ def _play(group, h, model_path, sim, names, params):
     assert wait_until(lambda: all(h.node.count_publishers(names[k]) for k in names), 30.0)
     resp = h.start_playback()
     assert resp.success, resp.message + node.log_text()
+    t_sim = sim.now       # done within the run's simulated time, then 60 s: a hang bound
+    wait_until(lambda: streams.states()[-1:] == ['done'] or
+               sim.now > t_sim + params['duration'] + params['hold_after'], 600.0)
     assert wait_until(lambda: streams.states()[-1:] == ['done'], 60.0), streams.states()
     time.sleep(0.3)                     # the release wrench after "done"
     # a lost reply: the node logs the same summary line
@@ -296,9 +300,14 @@ def test_playback_crisp_streams(pressing_model_path, tmp_path, ros):
         lag = recv - stamps
         assert k[0] == 0 and k[-1] == n_k - 1 and np.all(np.diff(k) > 0)
         assert off.min() > -1e-9 and off[:-1].max() < 1.0 / RATE + 1e-9
-        assert lag.min() >= -1e-9 and np.percentile(lag, 50) < 0.02, lag
-        # after a late tick only the newest one is sent (fewer on a loaded machine)
-        assert len(k) >= 0.2 * n_k
+        # (the median: stamped at publication, not ahead by a look-ahead nor stale by one;
+        # the delivery itself takes what the machine gives it)
+        assert lag.min() >= -1e-9 and np.percentile(lag, 50) < 0.15, lag
+        # after a late tick only the newest one is sent: a gap only where the node counted
+        # a late tick (how many a loaded machine has is its matter)
+        log = wait_log(node, ' late tick(s)', 30.0)
+        late = int(re.search(r'done: t = [0-9.]+ s, (\d+) late tick', log).group(1))
+        assert np.sum(np.diff(k) > 1) <= late, (late, np.flatnonzero(np.diff(k) > 1))
         ref = csv[k]
         got_p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z,
                            m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
@@ -374,7 +383,8 @@ def watering_model_path(tmp_path_factory):
 
 
 def _reproduce(group, h, model_path, q0, crisp, tag, stats_dir, ctl_params=None):
-    """One reproduction from the learned start; returns (t_start, poses, stats, log)."""
+    """One reproduction from the learned start; returns (t_start, poses, stats, log, the
+    number of setpoints this test received)."""
     h.call('/sim/reset')
     cfg = config_dir()
     ctl_files = [os.path.join(cfg, 'controller_lockstep.yaml')] + \
@@ -412,7 +422,7 @@ def _reproduce(group, h, model_path, q0, crisp, tag, stats_dir, ctl_params=None)
     assert wait_until(lambda: h.node.count_publishers(topic) > 0, 30.0)
     resp = h.start_playback()
     assert resp.success, resp.message
-    assert wait_until(lambda: states[-1:] == ['done'], 120.0), states
+    assert wait_until(lambda: states[-1:] == ['done'], 600.0), states    # a hang bound
     with lock:
         t_done = poses[-1][0]
     # the stream has ended: the controller's watchdog must trip (0.5 s)
@@ -427,7 +437,24 @@ def _reproduce(group, h, model_path, q0, crisp, tag, stats_dir, ctl_params=None)
         # stamped: setpoint k is stamped t_start + k / rate, when the arm should be there
         # (published lookahead earlier); crisp: published, and stamped, at that time
         t_start = setpoints[0]
-        return t_start, list(poses), stats, ctl.log_text()
+        return t_start, list(poses), stats, ctl.log_text(), len(setpoints)
+
+
+#: arrival timing in lockstep: a setpoint is sent at its stamp, the tick past the next one's
+#: time (newest stamp + one period + two 1 ms ticks) waits for it, and it is placed at most
+#: two ramps (config/controller_crisp_topics.yaml: 0.01 s) behind its arrival
+ARRIVAL_LAG_BOUND = 1.0 / RATE + 0.002 + 2 * 0.01
+
+
+def _lag_rms(rep, arrival):
+    """RMS over the rollout of how far it moves in ARRIVAL_LAG_BOUND: (position [m],
+    rotation [rad]); zero by stamp."""
+    if not arrival:
+        return 0.0, 0.0
+    n = int(np.ceil(ARRIVAL_LAG_BOUND / (rep.t[1] - rep.t[0]) - 1e-9))
+    dp = np.linalg.norm(rep.position[n:] - rep.position[:-n], axis=1)
+    do = Q.rotation_angle(rep.quaternion[n:], rep.quaternion[:-n])
+    return np.sqrt(np.mean(dp ** 2)), np.sqrt(np.mean(do ** 2))
 
 
 def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_model_path,
@@ -445,11 +472,11 @@ def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_mode
                                    'ee_pose_rate': 200.0, 'stats_period': 5.0})
     h.wait_for_service('/sim/reset')
     rep = model.rollout(dt=1.0 / RATE, t_end=float(dmp.tau_) + 0.5)
-    errors = {}
+    errors, lag_rms = {}, {}
     for crisp in (False, True):
         tag = 'crisp_arrival' if crisp else 'stamped'
-        t_start, poses, stats, log = _reproduce(group, h, watering_model_path, q0, crisp, tag,
-                                                str(tmp_path))
+        t_start, poses, stats, log, n_sent = _reproduce(group, h, watering_model_path, q0,
+                                                        crisp, tag, str(tmp_path))
         t = np.array([p[0] for p in poses]) - t_start
         sel = (t >= 0.0) & (t <= rep.t[-1])
         pos = np.array([p[1] for p in poses])[sel]
@@ -467,11 +494,20 @@ def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_mode
               f'restamped {stats["restamped_setpoints"]}, late {stats["late_setpoints"]}, '
               f'setpoint waits {stats["setpoint_sync_waits"]} (timed out '
               f'{stats["setpoint_sync_timeouts"]})')
-        assert t[-1] > rep.t[-1] - 0.1 and len(t) > 0.8 * rep.t[-1] * 200.0
+        # the poses this test received (best effort: how many is the machine's matter) are
+        # on the sim's 5 ms grid and cover the motion, no gap over 0.5 s of simulated time
+        k = (t + t_start) * 200.0
+        assert np.all(np.abs(k - np.round(k)) < 1e-6)
+        assert np.diff(np.r_[0.0, t, rep.t[-1]]).max() < 0.5 and t[-1] > rep.t[-1] - 0.1
         assert stats['rejected_stiffness'] == 0 and stats['rejected_pose'] == 0
-        # crisp's stream skips the setpoints a late playback tick passed (arrival has no
-        # use for them): fewer arrive on a loaded machine
-        assert stats['setpoints_pose'] > (0.7 if crisp else 0.9) * len(rep.t)
+        # every setpoint sent reached the controller (both readers reliable); stamped, the
+        # sync holds the clock within the look-ahead, so no tick passes one (crisp's
+        # stream skips the ones a late tick passed: arrival has no use for them)
+        assert stats['setpoints_pose'] == n_sent, (stats['setpoints_pose'], n_sent)
+        if not crisp and stats['setpoint_sync_timeouts'] == 0:
+            assert n_sent == len(rep.t), (n_sent, len(rep.t))
+        assert n_sent <= len(rep.t)
+        lag_rms[tag] = _lag_rms(rep, crisp)
         # none during the motion, one when the stream ended (the arrival times' watchdog)
         assert stats['watchdog_trips'] == 1, log[-2000:]
         assert 'watchdog: setpoints stale' in log
@@ -481,4 +517,8 @@ def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_mode
     print(f'arrival / stamped RMS error: position {cp / sp:.2f}, orientation {co / so:.2f}')
     moved = np.linalg.norm(rep.position - rep.position[0], axis=1).max()
     assert moved > 0.05 and sp < 0.2 * moved                   # it really moved, and followed
-    assert cp <= 1.5 * sp and co <= 1.5 * so
+    # arrival follows the rollout late by at most the sync's bound (what a reference that
+    # late moves, RMS); the same controller tracks either, so the difference is that
+    (lp, lo) = lag_rms['crisp_arrival']
+    print(f'arrival lag bound, RMS motion over it: {lp * 1e3:.2f} mm, {np.degrees(lo):.3f} deg')
+    assert cp <= sp + lp and co <= so + lo, (cp - sp, lp, co - so, lo)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
 from lfd_ros.cli.learn import learn_from_paths
@@ -55,7 +56,10 @@ def test_playback_drives_the_controller_in_a_namespace(model_path):
             'model_path': model_path, 'use_sim_time': True, 'hold_after': 1.0,
             'min_subscribers': 2}, remap=remap)   # the controller and this test
         desired = h.collect(PoseStamped, f'{ARM}/lfd/desired_pose', qos.SETPOINT)
-        measured = h.collect(PoseStamped, f'{ARM}/franka/ee_pose', qos.STATE)
+        # best effort as published, but deep: a test process not scheduled for a while
+        # keeps what arrived meanwhile (qos.STATE keeps only the newest)
+        measured = h.collect(PoseStamped, f'{ARM}/franka/ee_pose',
+                             QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT))
         state = h.collect(String, f'{ARM}/lfd/playback/state', qos.LATCHED)
         stats = h.collect(String, f'{ARM}/lfd/controller/stats', qos.LATCHED)
         root = {name: h.collect(mtype, name, prof) for name, mtype, prof in (
@@ -116,8 +120,12 @@ def test_playback_drives_the_controller_in_a_namespace(model_path):
     print(f'{ARM}: {final["setpoints_pose"]} setpoints, {inside.sum()} poses over '
           f'{t_d[-1] - t_d[0]:.2f} s, travel {travel * 1e3:.0f} mm; tracking RMS '
           f'{np.sqrt(np.mean(err ** 2)) * 1e3:.2f} mm, max {err.max() * 1e3:.2f} mm')
-    # 200 Hz poses, best effort: this test's own node keeps a half of them on a loaded
-    # machine (seen: 57 %), enough for the tracking error below
-    assert inside.sum() > 0.4 * (t_d[-1] - t_d[0]) * 200
+    # 200 Hz poses, best effort: how many this test's node receives is the machine's
+    # matter; those it did are on the sim's 5 ms grid and cover the whole motion, no gap
+    # longer than 0.5 s of simulated time, so the tracking error below sees all of it
+    k = t_m[inside] * 200
+    gaps = np.diff(np.r_[t_d[0], np.sort(t_m[inside]), t_d[-1]])
+    assert np.all(np.abs(k - np.round(k)) < 1e-6)
+    assert gaps.max() < 0.5, (gaps.max(), inside.sum())
     assert travel > 0.1                                          # it really moved
     assert np.sqrt(np.mean(err ** 2)) < 0.008 and err.max() < 0.02
