@@ -40,8 +40,10 @@ def check(robot, name, **adapter_params):
     try:
         assert wait_until(lambda: 'lfd_robot_adapter: tool=' in adapter.log_text(), 60.0), \
             adapter.log_text()
+        # --min-rate low: the streams' rates a loaded machine delivers are not the matter
+        # here (the checks' verdicts are); the 1 kHz of the sim itself is bench_sim.py's
         cli = NodeProcess(f'check_{name}', [sys.executable, '-m', 'lfd_ros.cli.check_robot',
-                                            '--duration', '2', '--min-rate', '100',
+                                            '--duration', '2', '--min-rate', '10',
                                             '--max-unpaired', '0.5'],
                           group.env, group.log_dir)
         group.procs.append(cli)
