@@ -502,9 +502,10 @@ def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_mode
         assert stats['rejected_stiffness'] == 0 and stats['rejected_pose'] == 0
         # every setpoint sent reached the controller (both readers reliable); stamped, the
         # sync holds the clock within the look-ahead, so no tick passes one (crisp's
-        # stream skips the ones a late tick passed: arrival has no use for them)
+        # stream skips the ones a late tick passed: arrival has no use for them) -- unless
+        # a wait timed out before the one at the stream's end
         assert stats['setpoints_pose'] == n_sent, (stats['setpoints_pose'], n_sent)
-        if not crisp and stats['setpoint_sync_timeouts'] == 0:
+        if not crisp and stats['setpoint_sync_timeouts'] <= 1:
             assert n_sent == len(rep.t), (n_sent, len(rep.t))
         assert n_sent <= len(rep.t)
         lag_rms[tag] = _lag_rms(rep, crisp)

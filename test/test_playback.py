@@ -120,7 +120,7 @@ class _Setpoints:
         return np.round(k).astype(int), np.array(rows)
 
 
-def _wait_done(sp, sim, seconds, n_states=None):
+def _wait_done(sp, sim, seconds, node, n_states=None):
     """Wait for the playback's ``done`` (and ``n_states`` states): while FakeSim publishes
     ``seconds`` of simulated time (the run's own length: a loaded machine slows FakeSim's
     clock, not the run), then up to 60 s of wall time more. Bounds a hang, not the
@@ -130,7 +130,7 @@ def _wait_done(sp, sim, seconds, n_states=None):
         return states[-1:] == ['done'] and (n_states is None or len(states) == n_states)
     t0 = sim.now
     wait_until(lambda: done() or sim.now >= t0 + seconds, 600.0)
-    assert wait_until(done, 60.0), sp.states()
+    assert wait_until(done, 60.0), (sp.states(), sim.now - t0, node.log_text()[-3000:])
 
 
 def _start_playback(group, h, model_path, **params):
@@ -181,7 +181,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     resp = _start_when_ready(h)
     assert resp.success, resp.message + node.log_text()
     assert 'start current pose, goal parameter' in resp.message
-    _wait_done(sp, sim, duration + hold)
+    _wait_done(sp, sim, duration + hold, node)
     assert sp.states() == ['idle', 'running', 'done']
     ks, got = sp.table()
     csv = _rollout_csv(model_path, str(tmp_path / 'r.csv'), 1.0 / RATE, 'K_var',
@@ -214,7 +214,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
                                                   goal=[], duration=1.0, hold_after=0.0))
     resp = h.call('/playback/start')
     assert resp.success, resp.message
-    _wait_done(sp, sim, 1.0, n_states=5)
+    _wait_done(sp, sim, 1.0, node, n_states=5)
     ks, got = sp.table()
     csv = _rollout_csv(model_path, str(tmp_path / 'r2.csv'), 1.0 / RATE, 'K_min',
                        start=_ros_pose(*start), duration=1.0)
@@ -252,7 +252,7 @@ def test_goal_change_is_continuous_and_bad_goals_rejected(model_path, tmp_path, 
     goal_pub.publish(goal_msg(g0 + 0.1, qg0, frame='tool'))          # another frame
     assert wait_until(lambda: sim.now - t_start > 1.0, 60.0)
     goal_pub.publish(goal_msg(*new_goal))
-    _wait_done(sp, sim, duration + hold)
+    _wait_done(sp, sim, duration + hold, node)
     log = wait_log(node, 'goal changed at t = ', 30.0)
     assert log.count('/lfd/goal_pose rejected') == 3, log
     for reason in ('zero quaternion', 'non-finite', "frame 'tool'"):
@@ -396,7 +396,7 @@ def test_reproduction_mapped_onto_a_tilted_surface(tmp_path, ros):
     assert wait_until(lambda: sp.states() == ['idle'], 10.0), sp.states()
     resp = _start_when_ready(h)
     assert resp.success, resp.message + node.log_text()
-    _wait_done(sp, sim, float(model.dmp.tau_) + hold)
+    _wait_done(sp, sim, float(model.dmp.tau_) + hold, node)
     ks, got = sp.table()
     rep = model.rollout(dt=1.0 / RATE, t_end=float(model.dmp.tau_) + hold)
     # the map T = T_n T_d^-1 by hand: R = R_n R_d^T, t = p_n - R p_d
