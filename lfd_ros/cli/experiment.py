@@ -77,12 +77,12 @@ def _main(argv):
     args = build_parser().parse_args(argv)
     from lfd_ros.experiment.client import OrchestrationError   # rclpy: only when running
     try:
-        return _run(args)
+        return _run(args, argv)
     except OrchestrationError as exc:      # names the task and its node logs
         raise CliError(str(exc)) from None
 
 
-def _run(args):
+def _run(args, argv=None):
     # 'all': every task that runs on its own (a part_of task runs inside its group's)
     tasks = ([t for t in task_names() if not get_task(t).part_of] if args.task == 'all'
              else (args.task,))
