@@ -190,6 +190,10 @@ class SetpointClient:
         t_end = self.t_sim + duration
         assert wait_until(lambda: self.t_sim >= t_end, timeout), \
             f'simulated time stuck at {self.t_sim:.3f} s (target {t_end:.3f} s)'
+        # the poses come through another callback than the clock: on a busy machine the
+        # clock can be read ahead of them; let the pose stream catch up (its newest within
+        # 50 ms of simulated time: it is best effort)
+        wait_until(lambda: self.poses and self.poses[-1][0] >= t_end - 0.05, 60.0)
 
     def current_pose(self):
         assert wait_until(lambda: len(self.poses) > 0, 60.0), 'no /franka/ee_pose'
