@@ -16,6 +16,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.context import Context
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -34,10 +35,16 @@ def ns_to_time(t_ns):
 
 def spin_until_stopped(owner, timeout=0.05):
     """Spin ``owner.executor`` until ``owner._stop`` is set or its context ends (the body of
-    a test client's spin thread; an exception while stopping ends it quietly)."""
+    a test client's spin thread; an exception while stopping ends it quietly, an entity
+    destroyed meanwhile is skipped)."""
     while not owner._stop and owner.context.ok():
         try:
             owner.executor.spin_once(timeout_sec=timeout)
+        except InvalidHandle:
+            # an entity destroyed by another thread while this one built its wait set (as
+            # start_playback's state subscription): the next wait leaves it out. Ending the
+            # thread here left the test deaf to every topic (seen on a loaded machine)
+            continue
         except Exception:  # noqa: BLE001 - shutting down
             if owner._stop:
                 return

@@ -91,8 +91,8 @@ def test_adapter_matches_the_simulators_streams_while_pressing_and_drawing(adapt
         sim_w, ad_w = dict(rig.sim_streams.wrenches), dict(rig.ad_streams.wrenches)
         sim_p, ad_p = dict(rig.sim_streams.poses), dict(rig.ad_streams.poses)
     stamps = sorted(s for s in sim_w.keys() & ad_w.keys() if s >= t0_ns)
-    t_end_ns = max(sim_w)
-    _assert_covers(stamps, t0_ns, t_end_ns, 'wrench pairs')
+    # (up to the newest reading of both streams: the adapter's may lag the sim's)
+    _assert_covers(stamps, t0_ns, min(max(sim_w), max(ad_w)), 'wrench pairs')
     # every reading the adapter passed carries a stamp the sim published (its 1 ms grid)
     assert all(s % 1_000_000 == 0 for s in ad_w), 'an adapter wrench off the sim grid'
     a = np.array([ad_w[s] for s in stamps])
@@ -105,7 +105,7 @@ def test_adapter_matches_the_simulators_streams_while_pressing_and_drawing(adapt
     # weight of the pen, where the sim's compensated stream filters after compensation
     assert rms[:3].max() < 0.1 and rms[3:].max() < 0.01
     ps = sorted(s for s in sim_p.keys() & ad_p.keys() if s >= t0_ns)
-    _assert_covers(ps, t0_ns, t_end_ns, 'pose pairs')
+    _assert_covers(ps, t0_ns, min(max(sim_p), max(ad_p)), 'pose pairs')
     dpos = max(np.linalg.norm(ad_p[s][0] - sim_p[s][0]) for s in ps)
     drot = max(Q.rotation_angle(ad_p[s][1], sim_p[s][1]) for s in ps)
     print(f'adapter vs sim TCP pose, {len(ps)} pairs: max {dpos * 1e3:.4f} mm, '
