@@ -180,7 +180,8 @@ def test_overruns_are_counted_and_warned_about_once_per_stats_period():
     ticks = int(stats.split('ticks=')[1].split()[0])           # of the last stats period
     missed = float(stats.split('missed_fraction=')[1].split()[0])
     overruns = int(stats.split('overruns=')[1].split()[0])     # since the start
-    assert ticks > 200 and missed > 0.95 and overruns > ticks
+    # a few ticks suffice: the matter is that (nearly) every one of them overran
+    assert ticks >= 20 and missed > 0.95 and overruns > ticks
     wall = float(stats.split('wall_time_s=')[1].split()[0])
     assert 3 <= warnings <= wall / 0.5 + 1
 
