@@ -98,12 +98,48 @@ controller:
     reference_velocity_damping: true
     # add Lambda(q) A_d of the reference acceleration on the impedance axes
     acceleration_feedforward: true
-    # stiffness setpoints with a larger translational diagonal entry are rejected
-    # [N/m]
+    # stiffness setpoints are clamped to this largest translational eigenvalue [N/m]
+    # (eigenvectors kept, counted; limits.enabled)
     stiffness_max_translational: 3000.0
-    # stiffness setpoints with a larger rotational diagonal entry are rejected
-    # [Nm/rad]
+    # stiffness setpoints are clamped to this largest rotational eigenvalue [Nm/rad]
+    # (counted; limits.enabled)
     stiffness_max_rotational: 300.0
+    limits:
+      # the safety limits (limits.*, the stiffness clamp stiffness_max_*): false =
+      # all off (a comparison run)
+      enabled: true
+      # the translation error the spring acts on is clipped to this norm [m]
+      # (direction kept; crisp_controllers error_clip)
+      max_pose_error: 0.1
+      # the rotation error the spring acts on is clipped to this angle [rad]
+      max_orientation_error: 0.5
+      # the rendered reference moves at most this fast [m/s] (a far setpoint is
+      # approached); 0 = no limit
+      max_speed: 0.3
+      # the rendered reference rotates at most this fast [rad/s]; 0 = no limit
+      max_angular_speed: 1.5
+      # desired force setpoints are clipped to this norm [N] (counted)
+      max_force: 60.0
+      # desired torque setpoints are clipped to this norm [Nm] (counted)
+      max_torque: 10.0
+      # joint position limit repulsion acts within this distance of a limit [rad] (0
+      # = none)
+      joint_band: 0.1
+      # repulsion torque at a joint position limit [Nm]
+      joint_repulsion: 5.0
+      # joint velocities are braked before this fraction of the joint velocity
+      # limits (damping from 75 % of it)
+      joint_velocity_fraction: 0.8
+      # gain of that braking [Nm s/rad] (0 = none)
+      joint_velocity_damping: 20.0
+    # setpoints are applied only while each setpoint topic has at most this many
+    # publishers (0 = any number)
+    max_setpoint_publishers: 1
+    # how often the setpoint topics' publishers are counted [s] (wall clock)
+    commander_check_period: 0.5
+    # the arm's collision reflex (diagnostic_msgs/DiagnosticStatus, latched; '' = not
+    # subscribed)
+    reflex_topic: reflex
     # posture of the null-space term: 'initial' (the first joint state) or 'home'
     # (lfd_ros.tasks.HOME_Q of the task)
     nullspace_posture: initial

@@ -1,12 +1,11 @@
 """lfd_controller: the 1 kHz hybrid force / variable-impedance torque controller node.
 
-Wires :mod:`lfd_ros.core.control` to topics: once per ``/joint_states`` message (in the
-simulation's lockstep mode this is what advances the loop) it updates the robot model
-(Pinocchio, :mod:`lfd_ros.core.robot_model`), samples the reference
-(:class:`~lfd_ros.core.control.reference.Reference`: setpoints placed by stamp or
-arrival, watchdog), runs the law and publishes the torques; the lockstep waits are
-:class:`~lfd_ros.core.control.lockstep.LockstepSync`. Design: docs/controller.md;
-parameters: :mod:`lfd_ros.nodes.controller_params`. Relative names (``__ns:=/arm1``).
+Wires :mod:`lfd_ros.core.control` to topics: once per ``/joint_states`` message (in
+lockstep this advances the loop) it updates the robot model (Pinocchio), samples the
+reference (:class:`~lfd_ros.core.control.reference.Reference`), applies the safety layer
+(:mod:`lfd_ros.nodes.controller_safety`), runs the law and publishes the torques; lockstep
+waits: :class:`~lfd_ros.core.control.lockstep.LockstepSync`. Design: docs/controller.md,
+docs/safety.md; parameters: :mod:`lfd_ros.nodes.controller_params`. Relative names.
 
 Subscribes ``joint_states`` (read by name: ``joint_names``), ``ft_sensor/wrench`` (the
 wrench the tool exerts on the environment; only while S has a force axis),
@@ -25,7 +24,6 @@ from rclpy.node import Node
 from geometry_msgs.msg import PoseStamped, QuaternionStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-
 from rclpy.serialization import serialize_message
 
 from lfd_ros.ros import qos
@@ -38,6 +36,7 @@ from lfd_ros.core.control.reference import Reference
 from lfd_ros.core.control.setpoints import LatestBefore
 from lfd_ros.core.timing import TickStats
 from lfd_ros.nodes.controller_stats import ControllerStats
+from lfd_ros.nodes.controller_safety import ControllerSafety
 from lfd_ros.nodes.controller_params import (NODE, PARAMS, PARAMS_SOURCE, RUNTIME_PARAMS,
                                              build_law, nullspace_posture,
                                              task_tool_selection)
@@ -104,10 +103,11 @@ class ControllerNode(Node):
                                  g('setpoint_sync_timeout'), self.ft, self.ref.pose_watch,
                                  arrival=self.ref.arrival)
         self._last_warn = {}
+        self.safety = sf = ControllerSafety(self, g)   # limits, one commander, reflex hold
         m, r = self.model, self.ref
         self._bound = self.law.bind(
             self.q, self.dq, m.jacobian, m.mass_matrix, m.nonlinear, m.gravity, m.tcp_position,
-            m.tcp_quaternion, r.pos.value, r.quat.value, r.wrench.value, r.k.value,
+            m.tcp_quaternion, sf.pos, sf.quat, r.wrench.value, r.k.value,
             self.wrench_meas, self._twist, self._accel_filter.y)
         self.counts = dict.fromkeys(
             ('rejected_pose', 'rejected_wrench', 'rejected_stiffness', 'rejected_ft',
@@ -228,7 +228,7 @@ class ControllerNode(Node):
 
     def on_desired_pose(self, msg):
         pose = self._setpoint(msg, pose_from_msg, 'rejected_pose')
-        if pose is None:
+        if pose is None or not self.safety.accepts('pose'):
             return
         stamp = stamp_to_sec(msg.header.stamp)
         if self.ref.push_pose(stamp, pose[0], pose[1], self.t_now):
@@ -237,23 +237,24 @@ class ControllerNode(Node):
 
     def on_desired_wrench(self, msg):
         w = self._setpoint(msg, wrench_from_msg, 'rejected_wrench')
-        if w is not None:
-            self.ref.push_wrench(stamp_to_sec(msg.header.stamp), w, self.t_now)
+        if w is not None and self.safety.accepts('wrench'):
+            self.ref.push_wrench(stamp_to_sec(msg.header.stamp), self.safety.wrench(w),
+                                 self.t_now)
 
     def on_constraint_frame(self, msg):
         quat = self._setpoint(msg, quaternion_from_msg, 'rejected_frame')
-        if quat is not None:
+        if quat is not None and self.safety.accepts('frame'):
             self.ref.push_frame(stamp_to_sec(msg.header.stamp), quat, self.t_now)
 
     def on_stiffness(self, msg):
-        if self.t_now is None:
+        if self.t_now is None or not self.safety.accepts('stiffness'):
             return
-        try:
-            k = stiffness_matrix(float_array_from_msg(msg, (6, 36)), *self.k_max)
+        try:   # above stiffness_max_*: clamped (by eigenvalue), not rejected
+            k = stiffness_matrix(float_array_from_msg(msg, (6, 36)))
         except ValueError as exc:
             self._reject('rejected_stiffness', exc)
             return
-        self.ref.push_stiffness(k, self.t_now)
+        self.ref.push_stiffness(self.safety.stiffness(k), self.t_now)
 
     def on_ft(self, msg):
         try:
@@ -296,7 +297,7 @@ class ControllerNode(Node):
         dt = self.dt_nominal if self.t_now is None else t - self.t_now
         dt = min(max(dt, 0.2 * self.dt_nominal), 5.0 * self.dt_nominal)
         self.t_now = t
-        m, law = self.model, self.law
+        m, law, sf = self.model, self.law, self.safety
         m.update(self.q, self.dq)
         if not self.sync.started:
             self._start(m)
@@ -305,8 +306,11 @@ class ControllerNode(Node):
             self._hold_measured(m)
             self.get_logger().warn(f'clock jumped back to t = {t:.3f} s: setpoints dropped, '
                                    'holding the measured pose')
+        if self.safety.reflex_hold(m):             # the arm's reflex: hold the measured pose
+            law.force_pi.reset()
         stale = self.ref.expire(t, m.tcp_position, m.tcp_quaternion)
         if stale is not None:                      # the watchdog: the measured pose is held
+            self.safety.hold(m)
             self._accel_filter.reset()
             law.force_pi.reset()
             self.get_logger().warn(f'watchdog: setpoints stale: t = {t:.3f} s is {stale:.3f} s '
@@ -321,6 +325,8 @@ class ControllerNode(Node):
         use_twist = self._use_twist
         pos_d, quat_d, wrench_d, k_d = self.ref.sample(
             t, self._twist if use_twist else None, self._accel if use_twist else None)
+        self.safety.reference(m, pos_d, quat_d, self._twist if use_twist else None,
+                              self._accel, dt)    # speed limit, error clip -> safety.pos
         twist_d = accel_d = None
         if use_twist:
             twist_d, accel_d = self._twist, self._accel_filter.update(self._accel, dt)
@@ -328,7 +334,7 @@ class ControllerNode(Node):
             tau = law.compute_bound(dt, use_twist, use_twist)
         else:
             tau = law.compute(self.q, self.dq, m.jacobian, m.mass_matrix, m.nonlinear,
-                              m.gravity, m.tcp_position, m.tcp_quaternion, pos_d, quat_d,
+                              m.gravity, m.tcp_position, m.tcp_quaternion, sf.pos, sf.quat,
                               wrench_d, k_d, self.wrench_meas, dt, twist_d, accel_d)
         last = law.last
         if last.saturated:
@@ -339,7 +345,7 @@ class ControllerNode(Node):
                                     throttle_duration_sec=1.0)
         if last.tank_fraction < 1.0 or last.frame_scale < 1.0:
             self.counts['tank_scaled_ticks'] += 1
-        self._publish(tau, t0)
+        self._publish(sf.torque(self.q, self.dq, tau, law.torque_limits), t0)
 
     def _publish(self, tau, t0):
         self.pub_cmd.publish(self._cmd_writer.write(tau))
@@ -358,6 +364,7 @@ class ControllerNode(Node):
     def _hold_measured(self, m):
         """Drop the pose / wrench setpoints: hold the measured pose, zero wrench."""
         self.ref.hold(m.tcp_position, m.tcp_quaternion)
+        self.safety.hold(m)
         self._accel_filter.reset()
 
     # -- the tick thread ----------------------------------------------------------------
@@ -373,8 +380,7 @@ class ControllerNode(Node):
                      'slower per tick')
         spin_until(executor, should_stop)
 
-    def on_exit(self):
-        """At shutdown (lfd_ros.ros.node): the final statistics."""
+    def on_exit(self):   # at shutdown (lfd_ros.ros.node): the final statistics
         self.report(final=True)
 
     # -- statistics (lfd_ros.nodes.controller_stats) -----------------------------------

@@ -10,6 +10,7 @@ from lfd_ros.core.config import param_specs
 from lfd_ros.core.control.config import LawConfig
 from lfd_ros.core.control.law import HybridForceImpedanceLaw, selection_matrix
 from lfd_ros.ros.parameters import ParamSpec
+from lfd_ros.nodes.controller_safety import SAFETY_PARAMS
 
 __all__ = ['NODE', 'PARAMS', 'PARAMS_SOURCE', 'RUNTIME_PARAMS', 'JOINT_NAMES',
            'task_tool_selection', 'nullspace_posture', 'build_law']
@@ -39,11 +40,13 @@ PARAMS = {
     # the control law's settings (LawConfig: field defaults and descriptions)
     **param_specs(LawConfig),
     'stiffness_max_translational': ParamSpec(
-        3000.0, 'stiffness setpoints with a larger translational diagonal entry are '
-        'rejected [N/m]', 0.0, 1e5),
+        3000.0, 'stiffness setpoints are clamped to this largest translational eigenvalue '
+        '[N/m] (eigenvectors kept, counted; limits.enabled)', 0.0, 1e5),
     'stiffness_max_rotational': ParamSpec(
-        300.0, 'stiffness setpoints with a larger rotational diagonal entry are rejected '
-        '[Nm/rad]', 0.0, 1e4),
+        300.0, 'stiffness setpoints are clamped to this largest rotational eigenvalue '
+        '[Nm/rad] (counted; limits.enabled)', 0.0, 1e4),
+    # the safety layer near a person (lfd_ros.nodes.controller_safety, docs/safety.md)
+    **SAFETY_PARAMS,
     'nullspace_posture': ParamSpec(
         'initial', "posture of the null-space term: 'initial' (the first joint state) or "
         "'home' (lfd_ros.tasks.HOME_Q of the task)", choices=('initial', 'home')),

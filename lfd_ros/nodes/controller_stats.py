@@ -35,6 +35,8 @@ class ControllerStats:
         d.update(nd.counts)
         d.update(nd.ref.counts)
         d.update(nd.sync.counts)
+        d.update(nd.safety.counts)
+        d['refused_setpoint_topics'] = {k: v for k, v in nd.safety.guard.refused.items()}
         return d
 
     def report(self, final=False):
