@@ -117,7 +117,12 @@ controller:
       # approached); 0 = no limit
       max_speed: 0.3
       # the rendered reference rotates at most this fast [rad/s]; 0 = no limit
-      max_angular_speed: 1.5
+      max_angular_speed: 1.0
+      # the reference's feed-forward acceleration is clipped to this norm [m/s^2]
+      # (libfranka's Cartesian limit); 0 = no limit
+      max_acceleration: 13.0
+      # the same for its angular acceleration [rad/s^2] (libfranka's)
+      max_angular_acceleration: 25.0
       # desired force setpoints are clipped to this norm [N] (counted)
       max_force: 60.0
       # desired torque setpoints are clipped to this norm [Nm] (counted)
@@ -130,7 +135,8 @@ controller:
       # joint velocities are braked before this fraction of the joint velocity
       # limits (damping from 75 % of it)
       joint_velocity_fraction: 0.8
-      # gain of that braking [Nm s/rad] (0 = none)
+      # gain of that braking [Nm s/rad] for joints 1-4, scaled by the torque limit
+      # for 5-7 (0 = none)
       joint_velocity_damping: 20.0
     # setpoints are applied only while each setpoint topic has at most this many
     # publishers (0 = any number)

@@ -14,7 +14,7 @@ import pytest
 #: modules in which every test starts node processes
 PROCESS_MODULES = {
     'test_check_robot', 'test_controller_topics', 'test_experiment',
-    'test_ft_calibrate_node', 'test_learner_node', 'test_namespace',
+    'test_ft_calibrate_node', 'test_learner_node', 'test_namespace', 'test_safety_topics',
     'test_pipeline_integration', 'test_playback', 'test_robot_adapter_topics',
     'test_sim_node',
 }

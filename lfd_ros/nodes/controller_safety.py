@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from lfd_ros.core.control.safety import (CommanderGuard, JointLimitTerm, ReflexHold,
                                          SpeedLimiter, clamp_stiffness, clamp_wrench,
-                                         clip_pose_error)
+                                         clip_norm, clip_pose_error)
 from lfd_ros.core.limits import JOINT_VELOCITY_LIMITS, Q_LOWER, Q_UPPER
 from lfd_ros.ros import qos
 from lfd_ros.ros.parameters import ParamSpec
@@ -38,8 +38,13 @@ SAFETY_PARAMS = {
         0.3, 'the rendered reference moves at most this fast [m/s] (a far setpoint is '
         'approached); 0 = no limit', 0.0, 10.0),
     'limits.max_angular_speed': ParamSpec(
-        1.5, 'the rendered reference rotates at most this fast [rad/s]; 0 = no limit',
+        1.0, 'the rendered reference rotates at most this fast [rad/s]; 0 = no limit',
         0.0, 100.0),
+    'limits.max_acceleration': ParamSpec(
+        13.0, "the reference's feed-forward acceleration is clipped to this norm [m/s^2] "
+        "(libfranka's Cartesian limit); 0 = no limit", 0.0, 1e3),
+    'limits.max_angular_acceleration': ParamSpec(
+        25.0, "the same for its angular acceleration [rad/s^2] (libfranka's)", 0.0, 1e4),
     'limits.max_force': ParamSpec(
         60.0, 'desired force setpoints are clipped to this norm [N] (counted)', 0.0, 1e4),
     'limits.max_torque': ParamSpec(
@@ -53,7 +58,8 @@ SAFETY_PARAMS = {
         0.8, 'joint velocities are braked before this fraction of the joint velocity '
         'limits (damping from 75 % of it)', 0.1, 1.0),
     'limits.joint_velocity_damping': ParamSpec(
-        20.0, 'gain of that braking [Nm s/rad] (0 = none)', 0.0, 1000.0),
+        20.0, 'gain of that braking [Nm s/rad] for joints 1-4, scaled by the torque '
+        'limit for 5-7 (0 = none)', 0.0, 1000.0),
     'max_setpoint_publishers': ParamSpec(
         1, 'setpoints are applied only while each setpoint topic has at most this many '
         'publishers (0 = any number)', 0, 100),
@@ -83,10 +89,13 @@ class ControllerSafety:
         self.k_max = node.k_max if on else (inf, inf)
         self.limiter = SpeedLimiter(g('limits.max_speed') if on else 0.0,
                                     g('limits.max_angular_speed') if on else 0.0)
+        self.max_accel = ((g('limits.max_acceleration'), g('limits.max_angular_acceleration'))
+                          if on else (0.0, 0.0))
         self.joints = JointLimitTerm(
             Q_LOWER, Q_UPPER, JOINT_VELOCITY_LIMITS, g('limits.joint_band') if on else 0.0,
             g('limits.joint_repulsion'), g('limits.joint_velocity_fraction'),
-            g('limits.joint_velocity_damping') if on else 0.0)
+            g('limits.joint_velocity_damping') if on else 0.0,
+            torque_limits=node.law.torque_limits)
         self.guard = CommanderGuard(g('max_setpoint_publishers'))
         self.reflex = ReflexHold()
         self.pos = np.zeros(3)                       # the desired pose the law reads
@@ -169,13 +178,19 @@ class ControllerSafety:
         lim = self.limiter
         p, q = lim.step(pos_d, quat_d, dt)
         lt, lr = lim.limited
-        if lt or lr:
+        limited = lt or lr
+        if twist is not None:
+            for part, s in ((lt, slice(0, 3)), (lr, slice(3, 6))):
+                if part:
+                    twist[s] = lim.velocity[s]
+                    accel[s] = 0.0
+            # the feed-forward of a reference within the speed limit can still be far above
+            # it (the spline into a setpoint jump starts slowly, with a huge acceleration)
+            (vt, vr), (at, ar) = (lim.max_speed, lim.max_angular_speed), self.max_accel
+            limited |= clip_norm(twist[:3], vt) | clip_norm(twist[3:], vr)
+            limited |= clip_norm(accel[:3], at) | clip_norm(accel[3:], ar)
+        if limited:
             self.counts['speed_limited_ticks'] += 1
-            if twist is not None:
-                for part, s in ((lt, slice(0, 3)), (lr, slice(3, 6))):
-                    if part:
-                        twist[s] = lim.velocity[s]
-                        accel[s] = 0.0
         ct, cr = clip_pose_error(m.tcp_position, m.tcp_quaternion, p, q, *self.max_error,
                                  self.pos, self.quat)
         self.counts['clipped_pose_ticks'] += ct or cr

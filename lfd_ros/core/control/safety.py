@@ -168,14 +168,16 @@ class JointLimitTerm:
     * position: within ``band`` [rad] of a limit a repulsion rising linearly from 0 at the
       band's edge to ``max_torque`` [Nm] at the limit (and held beyond it), pointing away
       from the limit (crisp_controllers: 0.1 rad, 5 Nm);
-    * velocity: above ``onset * fraction * v_max`` a damping ``-gain (|dq| - v_on)
-      sign(dq)`` [Nm s/rad], so a joint is braked before ``fraction * v_max``.
+    * velocity: above ``onset * fraction * v_max`` a damping ``-gain_i (|dq| - v_on)
+      sign(dq)`` [Nm s/rad], so a joint is braked before ``fraction * v_max``; ``gain_i``
+      = ``gain`` scaled by the joint's share of the largest torque limit (``torque_limits``;
+      the wrist's small inertia would make the full gain chatter at 1 kHz).
 
     Zero (exactly) away from the limits. ``enabled`` False: always zero.
     """
 
     def __init__(self, q_lower, q_upper, v_max, band=0.1, max_torque=5.0, fraction=0.8,
-                 gain=20.0, onset=0.75):
+                 gain=20.0, onset=0.75, torque_limits=None):
         self.q_lower = np.asarray(q_lower, float)
         self.q_upper = np.asarray(q_upper, float)
         self.v_max = np.asarray(v_max, float)
@@ -183,6 +185,9 @@ class JointLimitTerm:
         self.max_torque = float(max_torque)
         self.v_on = onset * fraction * self.v_max
         self.gain = float(gain)
+        share = (np.ones(self.v_max.size) if torque_limits is None else
+                 np.asarray(torque_limits, float) / np.max(torque_limits))
+        self.gains = self.gain * share
         self.enabled = self.band > 0.0 or self.gain > 0.0
         self.tau = np.zeros(self.q_lower.size)
 
@@ -201,7 +206,7 @@ class JointLimitTerm:
         if self.gain > 0.0:
             over = np.abs(dq) - self.v_on
             np.maximum(over, 0.0, out=over)
-            tau -= self.gain * over * np.sign(dq)
+            tau -= self.gains * over * np.sign(dq)
         self.n_active = int(np.count_nonzero(tau))
         return tau
 
