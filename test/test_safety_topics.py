@@ -26,7 +26,7 @@ from lfd_ros.ros.conversions import fill_pose_msg, fill_stamp
 from test_controller_topics import Rig, constant
 
 JUMP = np.array([0.0, 0.4, -0.3])          # 0.5 m
-K_JUMP = [float(v) for v in __import__('os').environ.get('KJ', '1e4 1e4 1e4 30 30 30').split()]
+K_JUMP = [1e4] * 3 + [30.0] * 3
 W_JUMP = [0.0, 0.0, 200.0, 0.0, 0.0, 0.0]
 
 
@@ -55,8 +55,7 @@ class Recorder:
 
 
 def _jump_run(limits):
-    extra = eval(__import__('os').environ.get('CP', '{}'))
-    rig = Rig('empty', controller_params={'limits.enabled': limits, **extra})
+    rig = Rig('empty', controller_params={'limits.enabled': limits})
     try:
         c = rig.client
         rec = Recorder(c.node)
@@ -64,9 +63,7 @@ def _jump_run(limits):
         c.drive(constant(p0, q0, stiffness=[600.0] * 3 + [30.0] * 3))
         c.wait_sim(0.3)
         target = p0 + JUMP
-        import os
-        ax = [float(v) for v in os.environ.get('JUMP_AXIS', '0 0 -1').split()]
-        qt = Q.normalize(Q.multiply(Q.quat_from_rotvec(np.array(ax) * math.pi / 2), q0))
+        qt = Q.normalize(Q.multiply(Q.quat_from_rotvec([0.0, 0.0, -math.pi / 2]), q0))
         rec.dq_max[:] = 0.0
         rec.tau_max[:] = 0.0
         t0 = c.drive(constant(target, qt, wrench=W_JUMP, stiffness=K_JUMP))
@@ -80,9 +77,8 @@ def _jump_run(limits):
         speed = (np.linalg.norm(np.diff(pos, axis=0), axis=1)[ok] / np.diff(t)[ok])
         i = int(np.argmax(speed))
         print(f'limits {limits}: peak TCP speed {speed[i]:.3f} m/s at t - t0 = '
-              f'{t[i] - t0:.3f} s at {np.round(pos[i], 3).tolist()}; joint speed / limit '
+              f'{t[1:][ok][i] - t0:.3f} s at {np.round(pos[i], 3).tolist()}; joint speed / limit '
               f'{np.round(rec.dq_max / JOINT_VELOCITY_LIMITS, 2).tolist()}')
-        print('speed every 0.1 s:', np.round(speed[::20], 2).tolist())
         res = {'peak_tcp_speed': float(speed.max()),
                'joint_fraction': rec.dq_max / JOINT_VELOCITY_LIMITS,
                'torque_fraction': rec.tau_max / TORQUE_LIMITS,
@@ -96,9 +92,6 @@ def _jump_run(limits):
 
 def test_setpoint_jumps_with_and_without_the_limits():
     on = _jump_run(True)
-    import os
-    if os.environ.get('ONLY_ON'):
-        assert 0
     off = _jump_run(False)
     rows = [('peak TCP speed [m/s]', 'peak_tcp_speed', '{:.3f}'),
             ('final position error [mm]', 'final_error', '{:.2f}'),
@@ -158,7 +151,7 @@ def test_a_second_commander_is_refused_by_name_and_the_first_keeps_control():
                 c.wait_sim(0.01)
             c.wait_sim(0.5)
             p, _ = c.current_pose()
-            assert np.linalg.norm(p - p0) < 2e-3, p - p0
+            assert np.linalg.norm(p - p0) < 2e-3, (p - p0, rig.ctl.log_text()[-3000:])
             refused = c.stats.get('refused_setpoint_topics', {})
             assert any('intruder' in n for n in refused.get('pose', [])), refused
             assert 'intruder' in rig.ctl.log_text()
