@@ -18,12 +18,12 @@ from lfd_ros.core.dmp.integrate import default_max_substep
 from lfd_ros.core.dmp.pose import (DMP_ARRAYS_VERSION, SETTLE_TOLERANCE, DMPConfig,
                                    DMPTrajectory, PoseDMP, goal_distance, hold_singularity,
                                    quaternion_error, quaternion_from_error)
-from lfd_ros.core.dmp.stepper import DMPStepper
+from lfd_ros.core.dmp.stepper import DMPStepper, phase_stop_factor, tracking_error
 from lfd_ros.core.synthetic import fig5_demonstration
 
 __all__ = [
     'DMPConfig', 'DMPTrajectory', 'PoseDMP', 'DMPStepper', 'kernel_centers_widths',
     'phase', 'normalized_basis', 'quaternion_error', 'quaternion_from_error',
     'hold_singularity', 'fig5_demonstration', 'DMP_ARRAYS_VERSION', 'SETTLE_TOLERANCE',
-    'goal_distance', 'default_max_substep',
+    'goal_distance', 'default_max_substep', 'phase_stop_factor', 'tracking_error',
 ]

@@ -8,7 +8,35 @@ from lfd_ros.core.dmp.integrate import TransformationRK4
 from lfd_ros.core.checks import finite_array, unit_quaternions
 from lfd_ros.core.dmp.orientation import quaternion_error, quaternion_from_error
 
-__all__ = ['DMPStepper']
+__all__ = ['DMPStepper', 'phase_stop_factor', 'tracking_error']
+
+
+def tracking_error(position, quaternion, ref_position, ref_quaternion, rot_weight):
+    """Tracking error ``e`` [m] of phase stopping: ``sqrt(|p - p_ref|^2 + (w_rot theta)^2)``.
+
+    ``theta`` [rad] is the angle between the measured and the reference orientation
+    (quaternions (w, x, y, z), either sign), ``w_rot`` [m/rad] the rotational weight
+    (0: position only), so that position and orientation add as one squared norm.
+    """
+    d = np.asarray(position, dtype=float) - np.asarray(ref_position, dtype=float)
+    e2 = float(d @ d)
+    if rot_weight:
+        c = min(1.0, abs(float(np.dot(quaternion, ref_quaternion))))
+        theta = 2.0 * math.acos(c)
+        e2 += (float(rot_weight) * theta) ** 2
+    return math.sqrt(e2)
+
+
+def phase_stop_factor(alpha_err, error):
+    """Phase stopping (Ijspeert et al. 2013, eq. 2.12): the rate of the DMP's time,
+    ``1 / (1 + alpha_err e^2)`` [-], so that ``tau x' = -alpha_x x / (1 + alpha_err e^2)``.
+
+    ``alpha_err`` [1/m^2], ``e`` [m] (:func:`tracking_error`). ``alpha_err = 0`` gives
+    exactly 1.0.
+    """
+    if alpha_err == 0.0:
+        return 1.0
+    return 1.0 / (1.0 + float(alpha_err) * float(error) ** 2)
 
 
 class DMPStepper:
@@ -167,6 +195,20 @@ class DMPStepper:
         self._terms = self._integ.goal_terms(self._goal, self._start)
 
     # ---------------------------------------------------------------- integration
+    def step_held(self, dt, alpha_err, error):
+        """Phase stopping: advance the DMP's time by ``dt * phase_stop_factor(alpha_err,
+        error)`` (:func:`phase_stop_factor`) and return :meth:`output`.
+
+        The whole DMP (canonical and transformation systems) runs on the slowed time, so
+        ``tau x' = -alpha_x x / (1 + alpha_err e^2)`` as in Ijspeert et al. 2013 and the
+        reference pauses on its path (the paper slows only the phase, leaving the
+        transformation system to relax toward the frozen phase's attractor, which moves
+        the reference off the demonstrated path). With ``alpha_err = 0`` this is
+        ``step(dt)`` exactly. Returns ``(output, factor)``.
+        """
+        factor = phase_stop_factor(alpha_err, error)
+        return self.step(dt if factor == 1.0 else float(dt) * factor), factor
+
     def step(self, dt):
         """Advance by ``dt`` [s] and return :meth:`output` at the new time ``t + dt``."""
         dt = float(dt)
