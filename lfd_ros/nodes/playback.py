@@ -85,10 +85,22 @@ the base axes, the thesis).
 Also published, latched: the task's selection matrix diagonal S (25) on ``/lfd/selection``
 (Float64MultiArray, 6 values, 1 = force-controlled axis, from the model file) whenever a
 model is loaded, so the controller can use the model's S; and the playback state
-``idle`` / ``running`` / ``done`` on ``/lfd/playback/state`` (std_msgs/String).
+``idle`` / ``running`` / ``held`` / ``done`` on ``/lfd/playback/state`` (std_msgs/String).
+
+Phase stopping (``phase_stop.alpha_err`` > 0; Ijspeert et al. 2013): the DMP's time
+advances at ``1 / (1 + alpha_err e^2)`` of the clock, ``e`` the tracking error of the
+latest ``franka/ee_pose`` to the setpoint stamped at or before it
+(:func:`lfd_ros.core.dmp.tracking_error`: ``e^2 = |dp|^2 + (rot_weight angle)^2``), so
+a person who holds the arm back pauses the reference and on release it goes on from
+there. The state is ``held`` while that rate is below ``phase_stop.held_below``; the
+motion ends when the DMP's time reaches ``tau + hold_after``; ``/lfd/playback/stats``
+(std_msgs/String, JSON, latched, at the end of a motion) has the held time [s].
 """
+import collections
+import json
 import math
 import os
+import sys
 import time
 
 import numpy as np
@@ -101,6 +113,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from lfd_ros.core import quaternion as Q
+from lfd_ros.core.dmp import tracking_error
 from lfd_ros.core.constraint_frame import frames_from_profile
 from lfd_ros.core.task_frame import TaskFrameMap, demonstrated_surface_pose
 from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
@@ -156,6 +169,15 @@ PARAMS = {
     'max_substep': ParamSpec(0.0, 'largest internal RK4 step of the DMP stepper [s]; '
                              '0 = min(2 ms, tau / (4 (N - 1))), a quarter kernel spacing',
                              0.0, 0.1),
+    'phase_stop.alpha_err': ParamSpec(0.0, 'phase stopping (Ijspeert et al. 2013): the '
+                                      "DMP's time runs at 1 / (1 + alpha_err e^2) of the "
+                                      'clock, e the tracking error of franka/ee_pose to the '
+                                      'setpoint due now [1/m^2]; 0 = off', 0.0, 1e9),
+    'phase_stop.rot_weight': ParamSpec(0.1, 'phase stopping: weight of the orientation '
+                                       'error in e, e^2 = |dp|^2 + (rot_weight angle)^2 '
+                                       '[m/rad]', 0.0, 10.0),
+    'phase_stop.held_below': ParamSpec(0.5, 'phase stopping: state "held" while the '
+                                       "DMP's time rate is below this [-]", 0.0, 1.0),
     'frame_id': ParamSpec('base', 'frame of the setpoints and of accepted goals (the base '
                           'frame)'),
     'lookahead': ParamSpec(0.15, 'setpoints are stamped this far ahead of their publication '
@@ -251,6 +273,8 @@ class Playback(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._pub_sel = self.create_publisher(Float64MultiArray, 'lfd/selection', qos.LATCHED)
         self._pub_state = self.create_publisher(String, 'lfd/playback/state', qos.LATCHED)
+        self._pub_stats = self.create_publisher(String, 'lfd/playback/stats', qos.LATCHED)
+        self._current_stamp_ns = None   # header stamp of the latest franka/ee_pose [ns]
         self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE)
         self.create_subscription(PoseStamped, 'lfd/goal_pose', self._on_goal, qos.INPUT)
         self.create_service(Trigger, '~/start', self._on_start)
@@ -290,6 +314,7 @@ class Playback(Node):
                                       f'{self._n_bad_pose} so far', throttle_duration_sec=1.0)
             return
         self._current = (pos, quat, time.monotonic())
+        self._current_stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
 
     def _pose_input(self, msg, topic, counter):
         """(position, quaternion) of a pose input in the node's frame, or None: rejected
@@ -336,7 +361,7 @@ class Playback(Node):
             return
         pos, quat = pose
         run = self._run
-        if run is None or self.state != 'running':
+        if run is None or self.state not in ('running', 'held'):
             self.get_logger().info('/lfd/goal_pose ignored: no motion in progress (set the '
                                    'goal parameter for the next start)')
             return
@@ -348,7 +373,7 @@ class Playback(Node):
 
     # ------------------------------------------------------------------ services
     def _on_start(self, request, response):
-        if self._run is not None and self.state == 'running':
+        if self._run is not None and self.state in ('running', 'held'):
             response.success = False
             response.message = (f'already running (t = {self._run.k / self._run.rate:.2f} s '
                                 f'of {self._run.tau:.2f} s); call stop first')
@@ -363,7 +388,7 @@ class Playback(Node):
         return response
 
     def _on_stop(self, request, response):
-        if self._run is None or self.state != 'running':
+        if self._run is None or self.state not in ('running', 'held'):
             response.success = False
             response.message = f'not running (state {self.state})'
             return response
@@ -439,6 +464,9 @@ class Playback(Node):
                          0 if crisp else int(round(float(p['lookahead']) * _NS)),
                          stepper.tau + float(p['hold_after']), crisp)
         self._run.map = surface
+        self._run.alpha_err = float(p['phase_stop.alpha_err'])
+        if self._run.alpha_err > 0.0:     # the end is on the DMP's time, not the clock's
+            self._run.k_end = sys.maxsize
         self._run.frame_mode = p['constraint_frame']
         if p['constraint_frame'] == 'identified':   # until the first contact: its frame
             self._run.frame = model.constraint_frames().quaternion[0]
@@ -477,14 +505,58 @@ class Playback(Node):
         k_useful = (k_target if run.crisp else
                     k_target - run.lookahead_ns * run.rate / _NS - 1.0)
         while run.k < k_target:
-            out = run.stepper.step(run.dt)
+            if run.alpha_err > 0.0:
+                out = self._step_held(run)
+            else:
+                out = run.stepper.step(run.dt)
             run.k += 1
             if run.k >= k_useful or run.k == k_target:
                 self._publish(out)
+        if run.alpha_err > 0.0 and run.stepper.t >= run.t_end - 1e-9:
+            run.k_end = run.k
         if run.k >= run.k_end:
             self.get_logger().info(f'done: t = {run.k / run.rate:.3f} s, {run.late} late '
                                    'tick(s)')
             self._end('done')
+
+    # -- phase stopping --------------------------------------------------------------
+    def _step_held(self, run):
+        """One step with phase stopping: the DMP's time advances by ``dt / (1 + alpha_err
+        e^2)``, ``e`` the error of the latest measured pose to the setpoint stamped at or
+        before its stamp (the one due then: setpoints lead the clock by ``lookahead``).
+        Keeps the state "held" while that rate is below ``phase_stop.held_below``."""
+        p = self.p
+        err = 0.0
+        if self._current is not None and run.sent:
+            t_meas = self._current_stamp_ns
+            ref = run.sent[0]
+            for item in run.sent:               # oldest first
+                if item[0] > t_meas:
+                    break
+                ref = item
+            err = tracking_error(self._current[0], self._current[1], ref[1], ref[2],
+                                 p['phase_stop.rot_weight'])
+        out, factor = run.stepper.step_held(run.dt, run.alpha_err, err)
+        run.max_error = max(run.max_error, err)
+        held = factor < p['phase_stop.held_below']
+        if held:
+            run.held_time += run.dt
+        if held and self.state == 'running':
+            run.held_events += 1
+            self.get_logger().info(f'held: tracking error {err * 1e3:.1f} mm, the DMP '
+                                   f'runs at {factor:.3f} of the clock')
+            self._set_state('held')
+        elif not held and self.state == 'held':
+            self.get_logger().info(f'released after {run.held_time:.3f} s held in total')
+            self._set_state('running')
+        return out
+
+    def _publish_stats(self, run):
+        self._pub_stats.publish(String(data=json.dumps({
+            'alpha_err': run.alpha_err, 'held_time': round(run.held_time, 6),
+            'held_events': run.held_events, 'max_tracking_error': run.max_error,
+            'dmp_time': run.stepper.t, 'clock_time': run.k / run.rate,
+            'late_ticks': run.late})))
 
     def _end(self, state):
         if self._timer is not None:
@@ -496,6 +568,8 @@ class Playback(Node):
             mw.header.stamp = self.get_clock().now().to_msg()
             fill_wrench_msg(mw, np.zeros(6))
             self._pub_wrench.publish(mw)
+        if self._run is not None:
+            self._publish_stats(self._run)
         self._run = None
         self._set_state(state)
 
@@ -533,6 +607,8 @@ class Playback(Node):
         mp.header.stamp = mw.header.stamp = stamp
         mp.header.frame_id = mw.header.frame_id = frame
         fill_pose_msg(mp, pos, quat)
+        if run.alpha_err > 0.0:     # what was sent when, for the tracking error
+            run.sent.append((Time.from_msg(stamp).nanoseconds, np.array(pos), np.array(quat)))
         w = np.zeros(6) if wrench is None else tf.wrench(wrench)
         sg = None if sigma is None else sigma[None, :]
         if run.full:           # the 6x6 of the covariance's principal axes, row major
@@ -596,6 +672,12 @@ class _Run:
         self.map = TaskFrameMap.identity()   # the surface map of this start
         self.frame_mode = 'base'
         self.frame = None                    # the held identified frame (wxyz)
+        self.t_end = t_end                   # DMP time of the end [s]
+        self.alpha_err = 0.0                 # phase stopping [1/m^2] (0: off)
+        self.sent = collections.deque(maxlen=256)   # (stamp ns, position, quaternion)
+        self.held_time = 0.0                 # clock time with the phase held [s]
+        self.held_events = 0
+        self.max_error = 0.0                 # largest tracking error seen [m]
 
 
 def main(args=None):
