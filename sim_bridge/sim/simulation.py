@@ -109,6 +109,19 @@ class Simulation:
         self._tcp_pos = d.site_xpos[self.tcp_site_id]
         self._hand_com = d.xipos[self.hand_body_id]
         self._dt = float(m.opt.timestep)
+        # the external push (push input) and the collision reflex (set_push, set_brake,
+        # enable_estimator); all off by default, then step() is what it was without them
+        self.push_body_id = None
+        self._push_xfrc = np.zeros(6)          # at the body's centre of mass, base axes
+        self.braking = False
+        self._damping_nominal = m.dof_damping[:7].copy()
+        self.estimator = None                  # reflex.ExternalLoadEstimator or None
+        self._m_eff = np.zeros((7, 7))
+        self._jac = np.zeros((6, 7))
+        self._jacp, self._jacr = np.zeros((3, 7)), np.zeros((3, 7))
+        self._est_dq = np.zeros(7)
+        self._est_known = np.zeros(7)
+        self._est_bias = np.zeros(7)
         self.reset()
 
     # -- state -------------------------------------------------------------------
@@ -192,7 +205,7 @@ class Simulation:
         """
         m, d = self.model, self.data
         applied = self._qfrc_applied
-        if self.holding:
+        if self.holding or self.braking:
             tau_h = self._tau_hold
             np.subtract(self.q_hold, d.qpos, out=tau_h)
             tau_h *= self.hold_stiffness
@@ -210,7 +223,7 @@ class Simulation:
                     np.clip(cmd, -TORQUE_LIMITS, TORQUE_LIMITS, out=cmd)
                     self.n_clipped += 1
             applied[:] = cmd
-        self._set_gravcomp(self.teach_mode or self.holding)
+        self._set_gravcomp(self.teach_mode or self.holding or self.braking)
         xfrc = self._xfrc_hand
         if self.teach_mode and self.hand_wrench.any():
             # A wrench given at the TCP point, acting on link7: move its moment to
@@ -224,15 +237,79 @@ class Simulation:
             xfrc[:] = 0.0
             self._xfrc_set = False
         t_next = d.time + self._dt
+        push = self.push_body_id
+        if push is not None:
+            d.xfrc_applied[push] += self._push_xfrc
+        if self.estimator is not None:
+            self._estimate_before()
         mujoco.mj_step2(m, d)
+        if push is not None:
+            d.xfrc_applied[push] -= self._push_xfrc
         if d.time != t_next and self._diverged(t_next):
             return d.time
+        if self.estimator is not None:
+            self.estimator.update(self._m_eff, self._est_bias, self._est_known,
+                                  self._est_dq, d.qvel, self._jac)
         self.sensor.read()
         np.add(applied, self._qfrc_gravcomp, out=self.tau_motor)
         mujoco.mj_step1(m, d)
         if d.time != t_next:
             self._diverged(t_next)
         return d.time
+
+    # -- external push and collision reflex ------------------------------------------
+    def set_push(self, body, wrench):
+        """External push (outside teach mode too): ``wrench`` (6,) [N, Nm] in base axes at
+        the origin of MuJoCo body ``body`` (a name), held until the next call; a zero
+        wrench ends it. Raises ValueError naming an unknown body."""
+        try:
+            bid = self.model.body(body).id
+        except KeyError:
+            raise ValueError(f'unknown body {body!r}') from None
+        w = np.asarray(wrench, dtype=float)
+        if not w.any():
+            self.push_body_id = None
+            self._push_xfrc[:] = 0.0
+            return
+        # xfrc_applied acts at the body's centre of mass: move the moment there
+        lever = self.data.xpos[bid] - self.data.xipos[bid]
+        self._push_xfrc[:3] = w[:3]
+        self._push_xfrc[3:] = w[3:] + np.cross(lever, w[:3])
+        self.push_body_id = bid
+
+    def set_brake(self, on, damping=None):
+        """The collision reflex's brake: ignore commands, compensate gravity, hold the
+        joints at the configuration where it engaged (hold_stiffness / hold_damping) and
+        add ``damping`` (7,) [Nm s/rad] to the joint damping (integrated implicitly by
+        MuJoCo, so stable at any value). Off restores the nominal damping."""
+        m = self.model
+        if on and not self.braking:
+            self.q_hold[:] = self.data.qpos
+            m.dof_damping[:7] = self._damping_nominal + np.asarray(damping, dtype=float)
+        elif not on and self.braking:
+            m.dof_damping[:7] = self._damping_nominal
+            if self.holding:                  # the stale hold goes on from here
+                self.q_hold[:] = self.data.qpos
+        self.braking = bool(on)
+
+    def enable_estimator(self, estimator):
+        """Estimate the external loads every step (reflex.ExternalLoadEstimator; None:
+        off)."""
+        self.estimator = estimator
+
+    def _estimate_before(self):
+        """The model terms of the state the step starts from (after mj_step1 and the
+        torques of this step are set): M + h D, bias, known torques, the TCP Jacobian."""
+        m, d = self.model, self.data
+        mujoco.mj_fullM(m, d, self._m_eff)
+        self._m_eff[np.diag_indices(7)] += self._dt * m.dof_damping[:7]
+        self._est_bias[:] = d.qfrc_bias
+        # the motors (command or hold) and the passive forces the arm knows of: joint
+        # damping and gravity compensation (MuJoCo's qfrc_passive holds both)
+        np.add(d.qfrc_applied, d.qfrc_passive, out=self._est_known)
+        self._est_dq[:] = d.qvel
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site_id)
+        self._jac[:3], self._jac[3:] = self._jacp, self._jacr
 
     def _diverged(self, t_next):
         """MuJoCo resets the state to qpos0 (outside joint 4's range) and the time to 0
