@@ -38,6 +38,16 @@ playback:
     # largest internal RK4 step of the DMP stepper [s]; 0 = min(2 ms, tau / (4 (N -
     # 1))), a quarter kernel spacing
     max_substep: 0.0
+    phase_stop:
+      # phase stopping (Ijspeert et al. 2013): the DMP's time runs at 1 / (1 +
+      # alpha_err e^2) of the clock, e the tracking error of franka/ee_pose to the
+      # setpoint due now [1/m^2]; 0 = off
+      alpha_err: 0.0
+      # phase stopping: weight of the orientation error in e, e^2 = |dp|^2 +
+      # (rot_weight angle)^2 [m/rad]
+      rot_weight: 0.1
+      # phase stopping: state "held" while the DMP's time rate is below this [-]
+      held_below: 0.5
     # frame of the setpoints and of accepted goals (the base frame)
     frame_id: base
     # setpoints are stamped this far ahead of their publication [s]: lfd_controller

@@ -96,3 +96,18 @@ lfd_sim:
     # idles: no wake-up latency, warm caches; costs that core, and on a core shared
     # with the controller the loop needs a lower thread_priority than it)
     busy_wait: false
+    # estimate the external joint torques and TCP wrench from the model and stop the
+    # arm (brake + hold) when one exceeds its threshold, as the Franka does; event on
+    # reflex, cleared by reflex/recover
+    collision_reflex: false
+    reflex:
+      # collision thresholds on the external joint torques, 7 values [Nm] (libfranka
+      # setDefaultBehavior)
+      torque_thresholds: [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0]
+      # collision thresholds on the external TCP wrench, x, y, z [N], rx, ry, rz
+      # [Nm] (libfranka setDefaultBehavior)
+      force_thresholds: [20.0, 20.0, 20.0, 25.0, 25.0, 25.0]
+      # first-order low-pass of the external load estimate [Hz]; 0 = none
+      filter_cutoff: 100.0
+      # joint damping the reflex adds to stop the arm, 7 values [Nm s/rad]
+      brake_damping: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0, 200.0]

@@ -73,6 +73,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from lfd_ros.ros import qos
 from lfd_ros.ros.cdr import MessageWriter, read_float64_array
@@ -83,6 +84,8 @@ from lfd_ros.ros.conversions import wrench_from_msg
 from lfd_ros.ros.node import run_node, spin_until
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 from lfd_ros.tasks import scene_names
+from sim_bridge.sim.reflex import (FORCE_THRESHOLDS, TORQUE_THRESHOLDS, CollisionReflex,
+                                   ExternalLoadEstimator)
 from sim_bridge.sim.simulation import Simulation
 
 __all__ = ['SimNode', 'NODE', 'PARAMS', 'main']
@@ -172,6 +175,21 @@ PARAMS = {
                            'sleeping (the core never idles: no wake-up latency, warm caches; '
                            'costs that core, and on a core shared with the controller the '
                            'loop needs a lower thread_priority than it)'),
+    # the arm's collision reflex (sim_bridge.sim.reflex; libfranka's setDefaultBehavior)
+    'collision_reflex': ParamSpec(False, 'estimate the external joint torques and TCP '
+                                  'wrench from the model and stop the arm (brake + hold) '
+                                  'when one exceeds its threshold, as the Franka does; '
+                                  'event on reflex, cleared by reflex/recover'),
+    'reflex.torque_thresholds': ParamSpec(list(TORQUE_THRESHOLDS), 'collision thresholds '
+                                          'on the external joint torques, 7 values [Nm] '
+                                          '(libfranka setDefaultBehavior)', 0.0, size=7),
+    'reflex.force_thresholds': ParamSpec(list(FORCE_THRESHOLDS), 'collision thresholds on '
+                                         'the external TCP wrench, x, y, z [N], rx, ry, rz '
+                                         '[Nm] (libfranka setDefaultBehavior)', 0.0, size=6),
+    'reflex.filter_cutoff': ParamSpec(100.0, 'first-order low-pass of the external load '
+                                      'estimate [Hz]; 0 = none', 0.0, 1000.0),
+    'reflex.brake_damping': ParamSpec([200.0] * 7, 'joint damping the reflex adds to stop '
+                                      'the arm, 7 values [Nm s/rad]', 0.0, size=7),
 }
 _RUNTIME = {'teach_mode', 'initial_q'}
 #: realtime: the executor (services, parameters, timers) is served every this many steps
@@ -254,6 +272,7 @@ class SimNode(Node):
         self._render_data = None
         self._make_messages()
         self._make_interfaces()
+        self._make_reflex()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.rt_settings = RealtimeSettings.from_params(p)
         self._timeout_ns = int(p['command_timeout'] * NS)
@@ -396,6 +415,8 @@ class SimNode(Node):
         """One physics step with ``tau`` and the publication of the new state."""
         self.sim.step(tau)
         self.step_count += 1
+        if self.reflex is not None:
+            self._reflex_check()
         self._publish_state()
 
     def _lockstep_watchdog(self):
@@ -463,6 +484,8 @@ class SimNode(Node):
             self.get_logger().info('effort_command fresh again: hold released')
         sim.step(self.command if fresh else None)
         self.step_count += 1
+        if self.reflex is not None:
+            self._reflex_check()
         self._publish_state()
 
     # -- outputs -----------------------------------------------------------------
@@ -529,13 +552,90 @@ class SimNode(Node):
                     step_rate_hz=round(rate, 1), realtime_factor=round(rate * self.dt, 4),
                     mode=self.p['mode'], holding=self.sim.holding,
                     teach_mode=self.sim.teach_mode, clipped_commands=self.sim.n_clipped,
-                    diverged=self.sim.n_diverged,
+                    diverged=self.sim.n_diverged, reflex_active=self.sim.braking,
+                    reflex_events=self.reflex.count if self.reflex else 0,
                     realtime=self.rt_grant.as_dict() if self.rt_grant else None)
 
     def _publish_stats(self):
         s = self.stats()
         self.pub_stats.publish(String(data=json.dumps(s)))
         self.get_logger().debug(json.dumps(s))
+
+    # -- external push and collision reflex -------------------------------------------
+    def _make_reflex(self):
+        """The push input, the reflex topic and service (always there; the estimate and
+        the reflex only with collision_reflex)."""
+        p = self.p
+        self.counters['rejected_pushes'] = 0
+        self.create_subscription(WrenchStamped, 'push', self._on_push, qos.INPUT)
+        self.pub_reflex = self.create_publisher(DiagnosticStatus, 'reflex', qos.LATCHED)
+        self.create_service(Trigger, 'reflex/recover', self._on_recover)
+        self.reflex = None
+        self.estimator = None
+        if p['collision_reflex']:
+            self.reflex = CollisionReflex(
+                finite_array('parameter reflex.torque_thresholds',
+                             p['reflex.torque_thresholds'], 7),
+                finite_array('parameter reflex.force_thresholds',
+                             p['reflex.force_thresholds'], 6))
+            self.estimator = ExternalLoadEstimator(self.dt, p['reflex.filter_cutoff'])
+            self.sim.enable_estimator(self.estimator)
+            self._brake_damping = finite_array('parameter reflex.brake_damping',
+                                               p['reflex.brake_damping'], 7)
+        self._publish_reflex(None)
+
+    def _on_push(self, msg):
+        """``push``: a wrench [N, Nm] in base axes at the origin of the body named by
+        header.frame_id, held until the next message (zero ends it)."""
+        try:
+            wrench = wrench_from_msg(msg)
+            self.sim.set_push(msg.header.frame_id, wrench)
+        except (ValueError, TypeError) as exc:
+            self.counters['rejected_pushes'] += 1
+            self.get_logger().warn(f'push rejected (header.frame_id / wrench: {exc}); '
+                                   f"{self.counters['rejected_pushes']} so far",
+                                   throttle_duration_sec=1.0)
+
+    def _reflex_check(self):
+        sim = self.sim
+        if sim.teach_mode:              # guiding by hand: pushes are what it is for
+            return
+        ev = self.reflex.check(self.estimator.tau_ext, self.estimator.wrench, sim.time)
+        if ev is None:
+            return
+        sim.set_brake(True, self._brake_damping)
+        self.get_logger().error(f"collision reflex: {ev['message']} at t = "
+                                f"{ev['stamp']:.3f} s: arm braked and held (reflex/recover "
+                                'clears it)')
+        self._publish_reflex(ev)
+
+    def _publish_reflex(self, event):
+        msg = DiagnosticStatus(name='reflex', hardware_id=self.get_fully_qualified_name())
+        if event is None:
+            msg.level = DiagnosticStatus.OK
+            msg.message = 'no reflex' if self.reflex is None or self.reflex.event is None \
+                else f"recovered from: {self.reflex.event['message']}"
+            msg.values = [KeyValue(key='stamp', value=repr(float(self.sim.time)))]
+        else:
+            msg.level = DiagnosticStatus.ERROR
+            msg.message = event['message']
+            msg.values = [KeyValue(key=k, value=str(event[k]) if k == 'trigger'
+                                   else repr(event[k]))
+                          for k in ('trigger', 'index', 'value', 'threshold', 'stamp')]
+        self.pub_reflex.publish(msg)
+
+    def _on_recover(self, request, response):
+        if self.reflex is None:
+            response.success = True
+            response.message = 'collision_reflex is off: nothing to recover'
+            return response
+        ok, text = self.reflex.recover(self.estimator.tau_ext, self.estimator.wrench)
+        if ok and self.sim.braking:
+            self.sim.set_brake(False)
+            self.get_logger().info(f'reflex/recover: {text}')
+            self._publish_reflex(None)
+        response.success, response.message = ok, text
+        return response
 
     # -- services ----------------------------------------------------------------
     def _on_reset(self, request, response):
