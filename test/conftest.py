@@ -22,6 +22,8 @@ PROCESS_MODULES = {
 #: the process tests of modules that also hold in-process tests: module -> test names
 #: (without the parametrization)
 PROCESS_TESTS = {
+    'test_collision_reflex': {
+        'test_push_below_is_yielded_to_and_above_stops_the_arm_and_recovers'},
     'test_crisp': {'test_playback_crisp_streams',
                    'test_arrival_timing_from_the_crisp_streams_reproduces_watering'},
     'test_demonstrator': {'test_two_drawing_demonstrations_over_topics'},

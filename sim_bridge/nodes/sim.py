@@ -188,7 +188,10 @@ PARAMS = {
                                          '[Nm] (libfranka setDefaultBehavior)', 0.0, size=6),
     'reflex.filter_cutoff': ParamSpec(100.0, 'first-order low-pass of the external load '
                                       'estimate [Hz]; 0 = none', 0.0, 1000.0),
-    'reflex.brake_damping': ParamSpec([200.0] * 7, 'joint damping the reflex adds to stop '
+    'reflex.brake_stiffness': ParamSpec([2000.0, 2000.0, 2000.0, 2000.0, 500.0, 500.0,
+                                         200.0], 'joint spring that holds the arm where '
+                                        'the reflex engaged, 7 values [Nm/rad]', 0.0, size=7),
+    'reflex.brake_damping': ParamSpec([800.0] * 4 + [200.0] * 3, 'joint damping the reflex adds to stop '
                                       'the arm, 7 values [Nm s/rad]', 0.0, size=7),
 }
 _RUNTIME = {'teach_mode', 'initial_q'}
@@ -582,6 +585,8 @@ class SimNode(Node):
             self.sim.enable_estimator(self.estimator)
             self._brake_damping = finite_array('parameter reflex.brake_damping',
                                                p['reflex.brake_damping'], 7)
+            self._brake_stiffness = finite_array('parameter reflex.brake_stiffness',
+                                                 p['reflex.brake_stiffness'], 7)
         self._publish_reflex(None)
 
     def _on_push(self, msg):
@@ -603,7 +608,7 @@ class SimNode(Node):
         ev = self.reflex.check(self.estimator.tau_ext, self.estimator.wrench, sim.time)
         if ev is None:
             return
-        sim.set_brake(True, self._brake_damping)
+        sim.set_brake(True, self._brake_damping, self._brake_stiffness)
         self.get_logger().error(f"collision reflex: {ev['message']} at t = "
                                 f"{ev['stamp']:.3f} s: arm braked and held (reflex/recover "
                                 'clears it)')

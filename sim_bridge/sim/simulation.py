@@ -277,17 +277,23 @@ class Simulation:
         self._push_xfrc[3:] = w[3:] + np.cross(lever, w[:3])
         self.push_body_id = bid
 
-    def set_brake(self, on, damping=None):
+    def set_brake(self, on, damping=None, stiffness=None):
         """The collision reflex's brake: ignore commands, compensate gravity, hold the
-        joints at the configuration where it engaged (hold_stiffness / hold_damping) and
-        add ``damping`` (7,) [Nm s/rad] to the joint damping (integrated implicitly by
-        MuJoCo, so stable at any value). Off restores the nominal damping."""
+        joints at the configuration where it engaged with the joint spring ``stiffness``
+        (7,) [Nm/rad] (default hold_stiffness; torques within the limits) and add
+        ``damping`` (7,) [Nm s/rad] to the joint damping (integrated implicitly by
+        MuJoCo, so stable at any value). Off restores the nominal damping and the hold's
+        stiffness."""
         m = self.model
         if on and not self.braking:
             self.q_hold[:] = self.data.qpos
             m.dof_damping[:7] = self._damping_nominal + np.asarray(damping, dtype=float)
+            self._hold_stiffness_saved = self.hold_stiffness
+            if stiffness is not None:
+                self.hold_stiffness = np.asarray(stiffness, dtype=float).copy()
         elif not on and self.braking:
             m.dof_damping[:7] = self._damping_nominal
+            self.hold_stiffness = self._hold_stiffness_saved
             if self.holding:                  # the stale hold goes on from here
                 self.q_hold[:] = self.data.qpos
         self.braking = bool(on)
