@@ -110,6 +110,6 @@ lfd_sim:
       # first-order low-pass of the external load estimate [Hz]; 0 = none
       filter_cutoff: 100.0
       # joint spring that holds the arm where the reflex engaged, 7 values [Nm/rad]
-      brake_stiffness: [2000.0, 2000.0, 2000.0, 2000.0, 500.0, 500.0, 200.0]
+      brake_stiffness: [40000.0, 40000.0, 40000.0, 40000.0, 8000.0, 8000.0, 3000.0]
       # joint damping the reflex adds to stop the arm, 7 values [Nm s/rad]
-      brake_damping: [800.0, 800.0, 800.0, 800.0, 200.0, 200.0, 200.0]
+      brake_damping: [1500.0, 1500.0, 1500.0, 1500.0, 300.0, 300.0, 300.0]

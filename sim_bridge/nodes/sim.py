@@ -188,10 +188,10 @@ PARAMS = {
                                          '[Nm] (libfranka setDefaultBehavior)', 0.0, size=6),
     'reflex.filter_cutoff': ParamSpec(100.0, 'first-order low-pass of the external load '
                                       'estimate [Hz]; 0 = none', 0.0, 1000.0),
-    'reflex.brake_stiffness': ParamSpec([2000.0, 2000.0, 2000.0, 2000.0, 500.0, 500.0,
-                                         200.0], 'joint spring that holds the arm where '
+    'reflex.brake_stiffness': ParamSpec([40000.0, 40000.0, 40000.0, 40000.0, 8000.0,
+                                         8000.0, 3000.0], 'joint spring that holds the arm where '
                                         'the reflex engaged, 7 values [Nm/rad]', 0.0, size=7),
-    'reflex.brake_damping': ParamSpec([800.0] * 4 + [200.0] * 3, 'joint damping the reflex adds to stop '
+    'reflex.brake_damping': ParamSpec([1500.0] * 4 + [300.0] * 3, 'joint damping the reflex adds to stop '
                                       'the arm, 7 values [Nm s/rad]', 0.0, size=7),
 }
 _RUNTIME = {'teach_mode', 'initial_q'}
