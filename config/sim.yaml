@@ -113,3 +113,8 @@ lfd_sim:
       brake_stiffness: [40000.0, 40000.0, 40000.0, 40000.0, 8000.0, 8000.0, 3000.0]
       # joint damping the reflex adds to stop the arm, 7 values [Nm s/rad]
       brake_damping: [1500.0, 1500.0, 1500.0, 1500.0, 300.0, 300.0, 300.0]
+    push:
+      # push/hold: stiffness of the hand that holds a body at a point [N/m]
+      hold_stiffness: 3000.0
+      # push/hold: its damping [N s/m]
+      hold_damping: 100.0

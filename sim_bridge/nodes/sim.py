@@ -65,7 +65,7 @@ import time
 import mujoco
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import serialize_message
 from rclpy.node import Node
@@ -186,6 +186,9 @@ PARAMS = {
     'reflex.force_thresholds': ParamSpec(list(FORCE_THRESHOLDS), 'collision thresholds on '
                                          'the external TCP wrench, x, y, z [N], rx, ry, rz '
                                          '[Nm] (libfranka setDefaultBehavior)', 0.0, size=6),
+    'push.hold_stiffness': ParamSpec(3000.0, 'push/hold: stiffness of the hand that holds '
+                                     'a body at a point [N/m]', 0.0, 1e5),
+    'push.hold_damping': ParamSpec(100.0, 'push/hold: its damping [N s/m]', 0.0, 1e4),
     'reflex.filter_cutoff': ParamSpec(100.0, 'first-order low-pass of the external load '
                                       'estimate [Hz]; 0 = none', 0.0, 1000.0),
     'reflex.brake_stiffness': ParamSpec([40000.0, 40000.0, 40000.0, 40000.0, 8000.0,
@@ -571,6 +574,7 @@ class SimNode(Node):
         p = self.p
         self.counters['rejected_pushes'] = 0
         self.create_subscription(WrenchStamped, 'push', self._on_push, qos.INPUT)
+        self.create_subscription(PointStamped, 'push/hold', self._on_push_hold, qos.INPUT)
         self.pub_reflex = self.create_publisher(DiagnosticStatus, 'reflex', qos.LATCHED)
         self.create_service(Trigger, 'reflex/recover', self._on_recover)
         self.reflex = None
@@ -599,6 +603,18 @@ class SimNode(Node):
             self.counters['rejected_pushes'] += 1
             self.get_logger().warn(f'push rejected (header.frame_id / wrench: {exc}); '
                                    f"{self.counters['rejected_pushes']} so far",
+                                   throttle_duration_sec=1.0)
+
+    def _on_push_hold(self, msg):
+        """``push/hold``: a hand holds the body header.frame_id at the point [m, base]
+        (a spring-damper, push.hold_*), until a message with a NaN point lets go."""
+        pt = np.array([msg.point.x, msg.point.y, msg.point.z])
+        try:
+            self.sim.set_push_hold(msg.header.frame_id, None if np.isnan(pt).any() else pt,
+                                   self.p['push.hold_stiffness'], self.p['push.hold_damping'])
+        except (ValueError, KeyError) as exc:
+            self.counters['rejected_pushes'] += 1
+            self.get_logger().warn(f'push/hold rejected (header.frame_id: {exc})',
                                    throttle_duration_sec=1.0)
 
     def _reflex_check(self):

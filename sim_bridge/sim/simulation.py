@@ -114,6 +114,10 @@ class Simulation:
         self.push_body_id = None
         self._push_xfrc = np.zeros(6)          # at the body's centre of mass, base axes
         self.braking = False
+        self.hold_body_id = None               # set_push_hold: the held body, point, gains
+        self._hold_point = np.zeros(3)
+        self._hold_gains = (0.0, 0.0)
+        self._hold_prev = np.zeros(3)
         self._damping_nominal = m.dof_damping[:7].copy()
         self.estimator = None                  # reflex.ExternalLoadEstimator or None
         self._m_eff = np.zeros((7, 7))
@@ -237,6 +241,8 @@ class Simulation:
             xfrc[:] = 0.0
             self._xfrc_set = False
         t_next = d.time + self._dt
+        if self.hold_body_id is not None:
+            self._update_push_hold()
         push = self.push_body_id
         if push is not None:
             d.xfrc_applied[push] += self._push_xfrc
@@ -275,6 +281,35 @@ class Simulation:
         lever = self.data.xpos[bid] - self.data.xipos[bid]
         self._push_xfrc[:3] = w[:3]
         self._push_xfrc[3:] = w[3:] + np.cross(lever, w[:3])
+        self.push_body_id = bid
+
+    def set_push_hold(self, body, point, stiffness, damping):
+        """A person who holds ``body`` (a name) at ``point`` (3,) [m, base]: each step a
+        push ``stiffness (point - x) - damping x'`` [N] at the body's origin ``x``
+        (``stiffness`` [N/m], ``damping`` [N s/m]); ``point`` None lets go (and ends the
+        push). Replaces a set_push wrench while it holds."""
+        if point is None:
+            self.hold_body_id = None
+            self.set_push(body, np.zeros(6))
+            return
+        self.set_push(body, np.zeros(6))
+        bid = self.model.body(body).id
+        self._hold_point[:] = point
+        self._hold_gains = (float(stiffness), float(damping))
+        self._hold_prev[:] = self.data.xpos[bid]
+        self._hold_name = body
+        self.hold_body_id = bid
+
+    def _update_push_hold(self):
+        bid = self.hold_body_id
+        x = self.data.xpos[bid]
+        k, c = self._hold_gains
+        v = (x - self._hold_prev) / self._dt
+        self._hold_prev[:] = x
+        f = k * (self._hold_point - x) - c * v
+        lever = x - self.data.xipos[bid]
+        self._push_xfrc[:3] = f
+        self._push_xfrc[3:] = np.cross(lever, f)
         self.push_body_id = bid
 
     def set_brake(self, on, damping=None, stiffness=None):
