@@ -15,7 +15,8 @@ import pytest
 PROCESS_MODULES = {
     'test_check_robot', 'test_controller_topics', 'test_experiment',
     'test_ft_calibrate_node', 'test_learner_node', 'test_namespace',
-    'test_pipeline_integration', 'test_playback', 'test_robot_adapter_topics',
+    'test_phase_stopping_topics', 'test_pipeline_integration', 'test_playback',
+    'test_robot_adapter_topics',
     'test_sim_node',
 }
 
