@@ -55,26 +55,28 @@ import time
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+import struct
+
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from std_msgs.msg import String
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
+from lfd_ros.ros.conversions import fill_pose_msg
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 from lfd_ros.tasks import get_task, task_names
 from sim_bridge.teacher import plans
-from sim_bridge.teacher.hand import HandGains, PoseDifferentiator, TeacherHand
 
-__all__ = ['Demonstrator', 'PARAMS', 'main', 'task_params', 'task_from_params',
-           'hand_gains_from_params']
+__all__ = ['Demonstrator', 'PARAMS', 'main', 'task_params', 'task_from_params']
 
 NODE = 'demonstrator'
 _NS = 1_000_000_000
 
-_HAND = HandGains()
+_STAMP = struct.Struct('<iI')
 
 
 # The task parameters ('task' and every task's plan parameters '<task>.<field>') come from
@@ -106,27 +108,10 @@ PARAMS = {
     'state_timeout': ParamSpec(5.0, 'wall time without a new ee_pose before a session fails '
                                '[s]', 0.1, 600.0),
     'frame_id': ParamSpec('base', 'frame_id of the hand wrench (axes of the sim base)'),
-    'hand.k_pos': ParamSpec(_HAND.k_pos, 'hand stiffness [N/m] (a person\'s arm: a few '
-                            'hundred to ~1000 N/m)', 0.0, 1e5),
-    'hand.d_pos': ParamSpec(_HAND.d_pos, 'hand damping [N s/m]', 0.0, 1e4),
-    'hand.k_rot': ParamSpec(_HAND.k_rot, 'hand rotational stiffness [Nm/rad]', 0.0, 1e4),
-    'hand.d_rot': ParamSpec(_HAND.d_rot, 'hand rotational damping [Nm s/rad]', 0.0, 1e3),
-    'hand.ki_pos': ParamSpec(_HAND.ki_pos, 'integral gain on the position error (slow '
-                             'visual correction of offsets) [N/(m s)]', 0.0, 1e6),
-    'hand.position_integral_limit': ParamSpec(_HAND.position_integral_limit,
-                                              'clamp of the position integral [N]', 0.0, 1e3),
-    'hand.force_ki': ParamSpec(_HAND.force_ki, 'integral gain on the felt press-force error '
-                               '[1/s]', 0.0, 1e4),
-    'hand.force_filter_time': ParamSpec(_HAND.force_filter_time, 'time constant of the felt '
-                                        'contact force [s]', 0.0, 10.0),
-    'hand.force_integral_limit': ParamSpec(_HAND.force_integral_limit,
-                                           'clamp of the force integral [N]', 0.0, 1e3),
-    'hand.contact_threshold': ParamSpec(_HAND.contact_threshold, 'felt force that counts as '
-                                        'contact (the force integral runs) [N]', 0.0, 100.0),
-    'hand.max_force': ParamSpec(_HAND.max_force, 'per-component clip of the hand force [N]',
-                                0.0, 1e4),
-    'hand.max_torque': ParamSpec(_HAND.max_torque, 'per-component clip of the hand torque '
-                                 '[Nm]', 0.0, 1e3),
+    'intent_rate': ParamSpec(100.0, "rate of the hand's intent stream (plan samples, "
+                             'simulated time) [Hz]', 1.0, 1000.0),
+    'intent_lookahead': ParamSpec(0.05, 'how far ahead of the newest franka/ee_pose the '
+                                  'intent is streamed (simulated time) [s]', 0.0, 5.0),
 }
 
 
@@ -162,11 +147,6 @@ def task_from_params(p):
         raise ValueError(f'parameters {prefix}*: {exc}') from None
 
 
-def hand_gains_from_params(p):
-    """:class:`HandGains` from the ``hand.*`` parameters."""
-    return HandGains(**{k[5:]: v for k, v in p.items() if k.startswith('hand.')})
-
-
 class SessionError(RuntimeError):
     """A session could not go on (a service missing or failing, the sim silent)."""
 
@@ -182,39 +162,32 @@ class Demonstrator(Node):
         # the felt force: the F/T force along the task's press axis, > 0 when pressing
         self._press_axis = 0 if entry.press_axis is None else entry.press_axis
         self._press_sign = entry.press_sign
-        self.hand = TeacherHand(hand_gains_from_params(self.p), press_axis=self._press_axis,
-                                press_sign=self._press_sign)
-        self.diff = PoseDifferentiator()
+        # the press direction when the plan gives none: the task's press axis and sign
+        self._press_vector = np.zeros(3)
+        self._press_vector[self._press_axis] = self._press_sign
         self.lock = threading.Lock()
-        # latest state (written by the pose callback)
-        self._pos = np.zeros(3)
-        self._quat = np.array([1.0, 0.0, 0.0, 0.0])
-        self._t_ns = -1                 # stamp of the latest pose
+        # newest state (written by the pose callback)
+        self._t_ns = -1                 # stamp of the newest pose
+        self._raw_pose = None           # the newest pose, serialized
         self._n_states = 0
         self._wall_last_state = time.monotonic()
-        self._force_press = 0.0         # latest F/T force along the press direction [N]
-        self._force = [0.0, 0.0, 0.0]   # latest F/T force [N] (for a plan's press_direction)
-        self.counters = {'rejected_poses': 0, 'rejected_wrenches': 0, 'republished': 0,
-                         'answered': 0}
-        # session state (plan and events); None plan = not guiding
-        self._plan = None
-        self._t0_ns = 0
-        self._dt_ns = 1
-        self._t_answered_ns = -1
-        self._next_event = None         # sample index of the pending event
-        self._event_due = threading.Event()
-        self._held = False              # an answer is withheld (pause_during_calls)
-        self._t_prev_answer = None
+        self.counters = {'rejected_poses': 0, 'intent_samples': 0}
         self._session_lock = threading.Lock()
         self._stop = threading.Event()
         self.session_result = None      # (success, message) of the last session
-        # messages and interfaces
-        self.msg_wrench = WrenchStamped()
-        self.msg_wrench.header.frame_id = self.p['frame_id']
-        self.pub_wrench = self.create_publisher(WrenchStamped, 'sim/hand_wrench', qos.INPUT)
+        # messages and interfaces: the hand's intent for lfd_sim's hand (sim_bridge.sim.hand)
+        fid = self.p['frame_id']
+        self.msg_pose, self.msg_twist, self.msg_press = \
+            PoseStamped(), TwistStamped(), WrenchStamped()
+        for m in (self.msg_pose, self.msg_twist, self.msg_press):
+            m.header.frame_id = fid
+        self.pub_pose = self.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT)
+        self.pub_twist = self.create_publisher(TwistStamped, 'hand/twist', qos.SETPOINT)
+        self.pub_press = self.create_publisher(WrenchStamped, 'hand/press', qos.SETPOINT)
+        self.pub_engaged = self.create_publisher(Bool, 'hand/engaged', qos.LATCHED)
         self.pub_state = self.create_publisher(String, 'demonstrator/state', qos.LATCHED)
-        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE)
-        self.create_subscription(WrenchStamped, 'ft_sensor/wrench', self._on_wrench, qos.STATE)
+        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
+                                 raw=True)
         # The service clients, and demonstrator/run, live on two helper nodes, each with
         # its own SingleThreadedExecutor thread, in a context of their own: the blocking
         # run call must not stop the 1 kHz loop and client calls must complete while it
@@ -238,88 +211,66 @@ class Demonstrator(Node):
         self._publish_state('idle')
         self.get_logger().info(
             f"demonstrator: task={self.p['task']} n_demos={self.p['n_demos']} "
-            f"seed={self.p['seed']} hand K={self.hand.gains.k_pos:g} N/m "
-            f"D={self.hand.gains.d_pos:g} Ns/m, {self.hand.gains.k_rot:g} Nm/rad")
+            f"seed={self.p['seed']} intent {self.p['intent_rate']:g} Hz, "
+            f"{self.p['intent_lookahead'] * 1e3:g} ms ahead")
 
-    # -- the 1 kHz path -----------------------------------------------------------
-    def _on_wrench(self, msg):
-        f = msg.wrench.force
-        fp = self._press_sign * (f.x, f.y, f.z)[self._press_axis]
-        if fp == fp and abs(fp) < 1e6:
-            self._force_press = fp
-            self._force = [f.x, f.y, f.z]
-        else:
-            self.counters['rejected_wrenches'] += 1
-
-    def _on_pose(self, msg):
-        st = msg.header.stamp
-        t_ns = st.sec * _NS + st.nanosec
-        p, o = msg.pose.position, msg.pose.orientation
-        x, y, z, qw, qx, qy, qz = p.x, p.y, p.z, o.w, o.x, o.y, o.z
-        n2 = qw * qw + qx * qx + qy * qy + qz * qz
-        if not (abs(n2 - 1.0) < 1e-3 and math.isfinite(x + y + z)):
-            self.counters['rejected_poses'] += 1
-            self.get_logger().warn('ee_pose rejected (non-finite or non-unit quaternion); '
-                                   f"{self.counters['rejected_poses']} so far",
-                                   throttle_duration_sec=1.0)
-            return
+    # -- state in, intent out ------------------------------------------------------
+    def _on_pose(self, raw):
+        """The newest ``franka/ee_pose`` (serialized: only the stamp is read per message;
+        the pose is deserialized when the session needs it, at its start)."""
+        # CDR: 4-byte encapsulation header, then header.stamp (int32 sec, uint32 nanosec)
+        sec, nanosec = _STAMP.unpack_from(raw, 4)
         with self.lock:
             self._wall_last_state = time.monotonic()
             self._n_states += 1
-            new = t_ns > self._t_ns
-            pos, quat = self._pos, self._quat
-            pos[0], pos[1], pos[2] = x, y, z
-            quat[0], quat[1], quat[2], quat[3] = qw, qx, qy, qz
-            if new:
-                self.diff.update(t_ns * 1e-9, pos, quat)
-                self._t_ns = t_ns
-            if self._plan is None or self._held:
-                return
-            if t_ns <= self._t_answered_ns:
-                self.counters['republished'] += 1     # the sim's watchdog: answered already
-                return
-            i = (t_ns - self._t0_ns + self._dt_ns // 2) // self._dt_ns
-            if self._next_event is not None and i >= self._next_event:
-                self._event_due.set()
-                if self.p['pause_during_calls']:
-                    self._held = True
-                    return
-            self._answer(t_ns, i)
+            self._t_ns = sec * _NS + nanosec
+            self._raw_pose = raw
 
-    def _answer(self, t_ns, i):
-        """Publish the hand wrench for the latest state at plan sample i (lock held)."""
-        plan = self._plan
-        i = min(max(int(i), 0), len(plan) - 1)
-        dt = 1e-3 if self._t_prev_answer is None else \
-            min(max((t_ns - self._t_prev_answer) * 1e-9, 1e-5), 0.05)
-        measured, direction = self._force_press, None
-        if plan.press_direction is not None:     # pressing along a surface normal
-            n = plan.press_direction[i]
-            if n[0] == n[0]:
-                direction = n
-                f = self._force
-                measured = f[0] * n[0] + f[1] * n[1] + f[2] * n[2]
-        w = self.hand.wrench(dt, self._pos, self._quat, self.diff.velocity, self.diff.omega,
-                             plan.position[i], plan.quaternion[i], plan.velocity[i],
-                             plan.omega[i], plan.press[i], measured, direction)
-        msg = self.msg_wrench
-        msg.header.stamp.sec = t_ns // _NS
-        msg.header.stamp.nanosec = t_ns % _NS
-        f, tq = msg.wrench.force, msg.wrench.torque
-        f.x, f.y, f.z = float(w[0]), float(w[1]), float(w[2])
-        tq.x, tq.y, tq.z = float(w[3]), float(w[4]), float(w[5])
-        self.pub_wrench.publish(msg)
-        self._t_answered_ns = t_ns
-        self._t_prev_answer = t_ns
-        self.counters['answered'] += 1
-
-    def _release(self):
-        """Answer a withheld state (after a service call) and let the loop run on."""
+    def _state(self):
+        """(t_ns, position (3,), quaternion (4,) w, x, y, z) of the newest pose, or None."""
         with self.lock:
-            if self._held and self._plan is not None:
-                i = (self._t_ns - self._t0_ns + self._dt_ns // 2) // self._dt_ns
-                self._answer(self._t_ns, i)
-            self._held = False
+            t_ns, raw = self._t_ns, self._raw_pose
+        if raw is None:
+            return None
+        msg = deserialize_message(raw, PoseStamped)
+        p, o = msg.pose.position, msg.pose.orientation
+        quat = np.array([o.w, o.x, o.y, o.z])
+        pos = np.array([p.x, p.y, p.z])
+        n2 = float(quat @ quat)
+        if not (abs(n2 - 1.0) < 1e-3 and np.isfinite(pos).all()):
+            self.counters['rejected_poses'] += 1
+            raise SessionError('franka/ee_pose: non-finite position or non-unit quaternion')
+        return t_ns, pos, quat
+
+    def _publish_engaged(self, on):
+        self.pub_engaged.publish(Bool(data=bool(on)))
+
+    def _publish_intent(self, plan, i, t_ns):
+        """Plan sample ``i`` as the hand's intent stamped ``t_ns`` (pose, twist, press)."""
+        sec, nsec = t_ns // _NS, t_ns % _NS
+        m = self.msg_twist
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        v, w = plan.velocity[i], plan.omega[i]
+        m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = (float(x) for x in v)
+        m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(x) for x in w)
+        self.pub_twist.publish(m)
+        m = self.msg_press
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        press = float(plan.press[i])
+        f = m.wrench.force
+        if press == press:
+            n = None if plan.press_direction is None else plan.press_direction[i]
+            if n is None or n[0] != n[0]:
+                n = self._press_vector
+            f.x, f.y, f.z = press * float(n[0]), press * float(n[1]), press * float(n[2])
+        else:
+            f.x = f.y = f.z = 0.0
+        self.pub_press.publish(m)
+        m = self.msg_pose
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        fill_pose_msg(m, plan.position[i], plan.quaternion[i])
+        self.pub_pose.publish(m)
+        self.counters['intent_samples'] += 1
 
     # -- services / session -----------------------------------------------------------
     def _publish_state(self, text):
@@ -378,26 +329,15 @@ class Demonstrator(Node):
         deadline = time.monotonic() + self.p['state_timeout']
         while True:
             with self.lock:
-                if self._n_states > n_before:
-                    return self._t_ns, self._pos.copy(), self._quat.copy()
+                ready = self._n_states > n_before
+            if ready:
+                return self._state()
             if time.monotonic() > deadline:
                 raise SessionError(f'{what}: no franka/ee_pose within '
                                    f"{self.p['state_timeout']:g} s")
             if self._stop.is_set():
                 raise SessionError('shutting down')
             time.sleep(0.005)
-
-    def _wait_event(self, what):
-        """Wait (wall clock) until the callback reaches the pending event."""
-        timeout = self.p['state_timeout']
-        while not self._event_due.wait(0.05):
-            if self._stop.is_set():
-                raise SessionError('shutting down')
-            with self.lock:
-                silent = time.monotonic() - self._wall_last_state
-            if silent > timeout:
-                raise SessionError(f'{what}: the simulation is silent (no franka/ee_pose '
-                                   f'for {silent:.1f} s)')
 
     def run_session(self):
         """Run one session of ``n_demos`` demonstrations; returns (success, message)."""
@@ -413,6 +353,7 @@ class Demonstrator(Node):
         n = int(p['n_demos'])
         log = self.get_logger()
         teach_set = False
+        engaged = False
         try:
             self._publish_state(f'demonstrating 1/{n}')
             if p['manage_teach_mode']:
@@ -430,48 +371,56 @@ class Demonstrator(Node):
             log.info(f'session: {n} x {p["task"]}, plan {plan.duration:.1f} s simulated '
                      f'from pose {np.round(pos, 4).tolist()}')
             events = list(plan.events)
-            with self.lock:
-                self.hand.reset()
-                self.diff.reset()
-                self._t0_ns = self._t_ns
-                self._dt_ns = int(round(plan.dt * _NS))
-                self._t_answered_ns = -1
-                self._t_prev_answer = None
-                self._next_event = events[0].index
-                self._event_due.clear()
-                self._plan = plan
-                self._held = True       # the thread answers the first state itself
-            self._release()
-            wall0 = time.monotonic()
-            steps0 = self.counters['answered']
-            for k_ev, ev in enumerate(events):
-                self._wait_event(ev.kind)
+            dt_ns = int(round(plan.dt * _NS))
+            # the samples streamed: every stride-th, each event's, the last
+            stride = max(1, int(round(1.0 / (p['intent_rate'] * plan.dt))))
+            grid = sorted(set(range(0, len(plan), stride)) | {ev.index for ev in events}
+                          | {len(plan) - 1})
+            lookahead_ns = int(p['intent_lookahead'] * _NS)
+            pause = p['pause_during_calls']
+            self._publish_engaged(True)
+            engaged = True
+            k = 0                       # next grid sample to publish
+            wall0, t_rec0 = time.monotonic(), t0_ns
+            for ev in events:
+                t_ev = t0_ns + ev.index * dt_ns
+                while True:             # stream until the sim reached the event
+                    with self.lock:
+                        t_sim, wall_last = self._t_ns, self._wall_last_state
+                    horizon = t_sim + lookahead_ns
+                    limit = ev.index if pause else len(plan) - 1
+                    while k < len(grid) and grid[k] <= limit and \
+                            t0_ns + grid[k] * dt_ns <= horizon:
+                        self._publish_intent(plan, grid[k], t0_ns + grid[k] * dt_ns)
+                        k += 1
+                    if t_sim >= t_ev:
+                        break
+                    if self._stop.is_set():
+                        raise SessionError('shutting down')
+                    silent = time.monotonic() - wall_last
+                    if silent > p['state_timeout']:
+                        raise SessionError(f'{ev.kind}: the simulation is silent (no '
+                                           f'franka/ee_pose for {silent:.1f} s)')
+                    time.sleep(0.001)
                 if ev.kind == 'record_start':
                     self._publish_state(f'demonstrating {ev.demo + 1}/{n}')
-                    wall0, steps0 = time.monotonic(), self.counters['answered']
+                    wall0, t_rec0 = time.monotonic(), t_sim
                     if p['record']:
                         log.info(f'demo {ev.demo + 1}/{n}: recorder/start: '
                                  + self._trigger(self.cli_rec_start, 'recorder/start'))
                 elif ev.kind == 'record_stop':
                     msg = self._trigger(self.cli_rec_stop, 'recorder/stop') \
                         if p['record'] else 'not recorded'
-                    rate = (self.counters['answered'] - steps0) / max(
-                        time.monotonic() - wall0, 1e-9)
+                    ratio = (t_sim - t_rec0) * 1e-9 / max(time.monotonic() - wall0, 1e-9)
                     info = plan.info[ev.demo]
                     log.info(f'demo {ev.demo + 1}/{n} done ({info["duration"]:.2f} s, pause '
-                             f'{info["pause"]:.2f} s, loop {rate:.0f} steps/s wall): {msg}')
+                             f'{info["pause"]:.2f} s, {ratio:.2f} x real time): {msg}')
                     if ev.demo + 1 < n:
                         self._publish_state(f'demonstrating {ev.demo + 2}/{n}')
-                with self.lock:
-                    self._next_event = events[k_ev + 1].index if k_ev + 1 < len(events) \
-                        else None
-                    self._event_due.clear()   # (set again meanwhile without a pause)
-                if ev.kind == 'end':
+                elif ev.kind == 'end':
                     break
-                self._release()
-            with self.lock:
-                self._plan = None
-                self._held = False
+            self._publish_engaged(False)
+            engaged = False
             if teach_set:
                 self._set_teach_mode(False)
                 teach_set = False
@@ -479,9 +428,8 @@ class Demonstrator(Node):
             self._publish_state('done')
             return True, f'{n} demonstrations done'
         except SessionError as exc:
-            with self.lock:
-                self._plan = None
-                self._held = False
+            if engaged:
+                self._publish_engaged(False)
             log.error(f'session failed: {exc}')
             self._publish_state(f'error: {exc}')
             if teach_set and not self._stop.is_set():

@@ -71,7 +71,8 @@ from rclpy.serialization import serialize_message
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from geometry_msgs.msg import TwistStamped
+from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
@@ -79,11 +80,13 @@ from lfd_ros.ros.cdr import MessageWriter, read_float64_array
 from lfd_ros.ros.realtime import RealtimeSettings, enter_realtime
 from lfd_ros.core.checks import finite_array
 from lfd_ros.core.robot_model import JOINT_NAMES, Q_LOWER, Q_UPPER, TOOLS
-from lfd_ros.ros.conversions import wrench_from_msg
+from lfd_ros.ros.conversions import pose_from_msg, wrench_from_msg
 from lfd_ros.ros.node import run_node, spin_until
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 from lfd_ros.tasks import scene_names
+from sim_bridge.sim.hand import SimulatedHand
 from sim_bridge.sim.simulation import Simulation
+from sim_bridge.teacher.hand import HandGains
 
 __all__ = ['SimNode', 'NODE', 'PARAMS', 'main']
 
@@ -173,6 +176,34 @@ PARAMS = {
                            'costs that core, and on a core shared with the controller the '
                            'loop needs a lower thread_priority than it)'),
 }
+_HAND = HandGains()
+#: the person's hand (teach mode): its impedance, and the stream of its intent
+PARAMS.update({
+    'hand_intent_timeout': ParamSpec(0.2, 'realtime teach mode: the hand lets go when its '
+                                     'newest intent (hand/pose, hand/twist, hand/press) is '
+                                     'older than this [s]', 1e-3, 10.0),
+    'hand.k_pos': ParamSpec(_HAND.k_pos, 'hand stiffness [N/m] (a person\'s arm: a few '
+                            'hundred to ~1000 N/m)', 0.0, 1e5),
+    'hand.d_pos': ParamSpec(_HAND.d_pos, 'hand damping [N s/m]', 0.0, 1e4),
+    'hand.k_rot': ParamSpec(_HAND.k_rot, 'hand rotational stiffness [Nm/rad]', 0.0, 1e4),
+    'hand.d_rot': ParamSpec(_HAND.d_rot, 'hand rotational damping [Nm s/rad]', 0.0, 1e3),
+    'hand.ki_pos': ParamSpec(_HAND.ki_pos, 'integral gain on the position error (slow '
+                             'visual correction of offsets) [N/(m s)]', 0.0, 1e6),
+    'hand.position_integral_limit': ParamSpec(_HAND.position_integral_limit,
+                                              'clamp of the position integral [N]', 0.0, 1e3),
+    'hand.force_ki': ParamSpec(_HAND.force_ki, 'integral gain on the felt press-force error '
+                               '[1/s]', 0.0, 1e4),
+    'hand.force_filter_time': ParamSpec(_HAND.force_filter_time, 'time constant of the felt '
+                                        'contact force [s]', 0.0, 10.0),
+    'hand.force_integral_limit': ParamSpec(_HAND.force_integral_limit,
+                                           'clamp of the force integral [N]', 0.0, 1e3),
+    'hand.contact_threshold': ParamSpec(_HAND.contact_threshold, 'felt force that counts as '
+                                        'contact (the force integral runs) [N]', 0.0, 100.0),
+    'hand.max_force': ParamSpec(_HAND.max_force, 'per-component clip of the hand force [N]',
+                                0.0, 1e4),
+    'hand.max_torque': ParamSpec(_HAND.max_torque, 'per-component clip of the hand torque '
+                                 '[Nm]', 0.0, 1e3),
+})
 _RUNTIME = {'teach_mode', 'initial_q'}
 #: realtime: the executor (services, parameters, timers) is served every this many steps
 _SERVE_EVERY = 5
@@ -197,6 +228,22 @@ def _taker(subscription):
                     return msg
                 msg = info[0]
     return take
+
+
+def _drainer(subscription):
+    """``drain()`` -> take every queued message of ``subscription`` and pass each to its
+    callback, without an executor (a stream of samples: all of them count)."""
+    handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
+    callback = subscription.callback
+
+    def drain():
+        while True:
+            with handle:
+                info = handle.take_message(msg_type, raw)
+            if info is None:
+                return
+            callback(info[0])
+    return drain
 
 
 class SimNode(Node):
@@ -254,6 +301,7 @@ class SimNode(Node):
         self._render_data = None
         self._make_messages()
         self._make_interfaces()
+        self._make_hand()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.rt_settings = RealtimeSettings.from_params(p)
         self._timeout_ns = int(p['command_timeout'] * NS)
@@ -441,6 +489,8 @@ class SimNode(Node):
             hand = take_hand()
             if hand is not None:
                 self._on_hand_wrench(hand)
+            for drain in self._hand_drains:
+                drain()
             self._realtime_step(time.monotonic_ns())
 
     def _realtime_step(self, now):
@@ -449,7 +499,9 @@ class SimNode(Node):
         fresh = (self.command_time is not None
                  and now - self.command_time <= self._timeout_ns)
         if sim.teach_mode:
-            if self.hand_time is not None and now - self.hand_time > self._hand_timeout_ns:
+            if self.hand_engaged:
+                self._hand_realtime()
+            elif self.hand_time is not None and now - self.hand_time > self._hand_timeout_ns:
                 sim.set_hand_wrench(np.zeros(6))
         elif not fresh and not sim.holding:
             sim.set_hold(True)
@@ -464,6 +516,130 @@ class SimNode(Node):
         sim.step(self.command if fresh else None)
         self.step_count += 1
         self._publish_state()
+
+    # -- the person's hand (teach mode) -----------------------------------------------
+    # The hand's spring-damper runs here at the physics rate (sim_bridge.sim.hand); only
+    # its intent arrives, as stamped streams rendered by stamp. In lockstep the physics
+    # steps as far as every stream has intent (strictly before the newest stamp, so a
+    # stream that pauses stops the sim at exactly that stamp), in realtime the hand holds
+    # the last intent and lets go when it is older than hand_intent_timeout.
+    def _make_hand(self):
+        p = self.p
+        self.hand = SimulatedHand(HandGains(**{k[5:]: p[k] for k in PARAMS
+                                               if k.startswith('hand.')}))
+        self.hand_engaged = False
+        self._hand_newest_ns = [-1, -1, -1]            # pose, twist, press
+        self._hand_intent_timeout_ns = int(p['hand_intent_timeout'] * NS)
+        self._hand_quat = np.zeros(4)
+        self._hand_quat_prev = np.array([1.0, 0.0, 0.0, 0.0])
+        self._hand_let_go = False
+        self.counters.update(rejected_hand_intent=0, hand_steps=0, hand_stale_events=0)
+        node = self if self.lockstep else self._loop_node
+        subs = [node.create_subscription(PoseStamped, 'hand/pose', self._on_hand_pose,
+                                         qos.SETPOINT),
+                node.create_subscription(TwistStamped, 'hand/twist', self._on_hand_twist,
+                                         qos.SETPOINT),
+                node.create_subscription(WrenchStamped, 'hand/press', self._on_hand_press,
+                                         qos.SETPOINT)]
+        self.create_subscription(Bool, 'hand/engaged', self._on_hand_engaged, qos.LATCHED)
+        # realtime: the stepping loop takes every intent sample itself (not only the newest)
+        self._hand_drains = [] if self.lockstep else [_drainer(s) for s in subs]
+
+    def _hand_stamp_ns(self):
+        """Stamp of the current state (the clock of the intent stamps) [ns]."""
+        if self.sim_time_stamps:
+            return self.step_count * self.dt_ns
+        return self.get_clock().now().nanoseconds
+
+    def _hand_reject(self, topic, exc):
+        self.counters['rejected_hand_intent'] += 1
+        self.get_logger().warn(f'{topic} rejected ({exc}); '
+                               f"{self.counters['rejected_hand_intent']} so far",
+                               throttle_duration_sec=1.0)
+
+    def _hand_push(self, key, msg, values, push):
+        st = msg.header.stamp
+        t_ns = st.sec * NS + st.nanosec
+        push(t_ns * 1e-9, *values, self._hand_stamp_ns() * 1e-9)
+        if t_ns > self._hand_newest_ns[key]:
+            self._hand_newest_ns[key] = t_ns
+        if self.lockstep:
+            self._hand_advance()
+
+    def _on_hand_pose(self, msg):
+        try:
+            pos, quat = pose_from_msg(msg)
+        except (ValueError, TypeError) as exc:
+            return self._hand_reject('hand/pose', exc)
+        self._hand_push(0, msg, (pos, quat), self.hand.intent.push_pose)
+
+    def _on_hand_twist(self, msg):
+        t = msg.twist
+        v = np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y,
+                      t.angular.z])
+        if not np.isfinite(v).all():
+            return self._hand_reject('hand/twist', 'twist: non-finite value')
+        self._hand_push(1, msg, (v,), self.hand.intent.push_twist)
+
+    def _on_hand_press(self, msg):
+        try:
+            w = wrench_from_msg(msg)
+        except (ValueError, TypeError) as exc:
+            return self._hand_reject('hand/press', exc)
+        self._hand_push(2, msg, (w[:3],), self.hand.intent.push_press)
+
+    def _on_hand_engaged(self, msg):
+        on = bool(msg.data)
+        if on and not self.hand_engaged:
+            self.hand.reset()                  # a new grip: no integrals, no velocity yet
+            self._hand_let_go = False
+        if not on and self.hand_engaged:
+            self.hand.intent.clear()
+            self._hand_newest_ns[:] = [-1, -1, -1]
+            self.sim.set_hand_wrench(np.zeros(6))
+        self.hand_engaged = on
+        self.get_logger().info(f'hand/engaged = {on}')
+        if self.lockstep:
+            self._hand_advance()
+
+    def _hand_apply(self, t_ns):
+        """Hand wrench for the current state (stamp t_ns) into the simulation."""
+        sim = self.sim
+        quat = sim.tcp_quaternion(self._hand_quat)
+        if quat @ self._hand_quat_prev < 0.0:
+            quat *= -1.0
+        self._hand_quat_prev[:] = quat
+        pos = sim.tcp_position()
+        t = t_ns * 1e-9
+        self.hand.observe(t, pos, quat)
+        sim.set_hand_wrench(self.hand.wrench(t, pos, quat, sim.wrench))
+        self.counters['hand_steps'] += 1
+
+    def _hand_advance(self):
+        """Lockstep: step while the intent covers the current state (stamp < newest)."""
+        if not (self.hand_engaged and self.sim.teach_mode):
+            return
+        newest = min(self._hand_newest_ns)
+        t_ns = self._hand_stamp_ns()
+        while t_ns < newest:
+            self._hand_apply(t_ns)
+            self._advance(self.command)
+            t_ns = self._hand_stamp_ns()
+
+    def _hand_realtime(self):
+        """Realtime: apply the hand from the newest intent, or let go if it is stale."""
+        t_ns = self._hand_stamp_ns()
+        newest = min(self._hand_newest_ns)
+        if newest >= 0 and t_ns - newest <= self._hand_intent_timeout_ns:
+            self._hand_let_go = False
+            self._hand_apply(t_ns)
+        elif not self._hand_let_go:
+            self._hand_let_go = True
+            self.sim.set_hand_wrench(np.zeros(6))
+            self.counters['hand_stale_events'] += 1
+            self.get_logger().warn(
+                f"hand intent stale (> {self.p['hand_intent_timeout'] * 1e3:g} ms): the "
+                'hand lets go')
 
     # -- outputs -----------------------------------------------------------------
     def _publish_state(self):
