@@ -47,7 +47,8 @@ def test_same_intent_gives_the_teachers_wrench(tilted, sign):
     old_diff = PoseDifferentiator()
     new = SimulatedHand(HandGains())
     e0 = np.array([sign, 0.0, 0.0])
-    force[:, 0] *= sign             # the contact pushes back along the press direction
+    if not tilted:
+        force[:, 0] *= sign         # the contact pushes back along the press direction
     ahead = 5
     pushed = 0
     max_integral = max_pi = 0.0
