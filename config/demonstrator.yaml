@@ -36,32 +36,11 @@ demonstrator:
     state_timeout: 5.0
     # frame_id of the hand wrench (axes of the sim base)
     frame_id: base
-    hand:
-      # hand stiffness [N/m] (a person's arm: a few hundred to ~1000 N/m)
-      k_pos: 1000.0
-      # hand damping [N s/m]
-      d_pos: 150.0
-      # hand rotational stiffness [Nm/rad]
-      k_rot: 40.0
-      # hand rotational damping [Nm s/rad]
-      d_rot: 4.0
-      # integral gain on the position error (slow visual correction of offsets)
-      # [N/(m s)]
-      ki_pos: 3000.0
-      # clamp of the position integral [N]
-      position_integral_limit: 8.0
-      # integral gain on the felt press-force error [1/s]
-      force_ki: 20.0
-      # time constant of the felt contact force [s]
-      force_filter_time: 0.05
-      # clamp of the force integral [N]
-      force_integral_limit: 10.0
-      # felt force that counts as contact (the force integral runs) [N]
-      contact_threshold: 0.3
-      # per-component clip of the hand force [N]
-      max_force: 60.0
-      # per-component clip of the hand torque [Nm]
-      max_torque: 8.0
+    # rate of the hand's intent stream (plan samples, simulated time) [Hz]
+    intent_rate: 100.0
+    # how far ahead of the newest franka/ee_pose the intent is streamed (simulated
+    # time) [s]
+    intent_lookahead: 0.05
     # task to demonstrate (a registered task with a plan)
     task: watering
     watering:

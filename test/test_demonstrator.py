@@ -299,9 +299,11 @@ def test_node_task_parameters_are_the_plan_defaults():
             assert (specs[key].low, specs[key].high) == (f.metadata['low'], f.metadata['high'])
     assert defaults['watering.duration'] == 8.0 and specs['drawing.segments'].high == 5
     assert len([k for k in specs if k != 'task']) == len(defaults) == 19 + 21 + 22 + 20
-    g = HandGains()
+    g = HandGains()          # the hand's impedance is lfd_sim's now (sim_bridge.sim.hand)
+    sim = default_params('lfd_sim', 'sim')
     for field in HandGains.__slots__:
-        assert p[f'hand.{field}'] == pytest.approx(getattr(g, field)), field
+        assert sim[f'hand.{field}'] == pytest.approx(getattr(g, field)), field
+        assert f'hand.{field}' not in p
 
 
 # -------------------------------------------------------------------------------- hand
