@@ -9,38 +9,38 @@ names the plan, e.g. one of :mod:`sim_bridge.teacher.plans`; the plan's fields a
 node's ``<task>.<field>`` parameters, :func:`task_params`): the node sets
 ``teach_mode`` of ``lfd_sim`` (gravity compensation; ``manage_teach_mode``), calls
 ``sim/reset`` (``reset_sim_first``), plans the whole session as a time-sampled hand
-target from the arm's pose, and then guides the arm with ``sim/hand_wrench``
-(:mod:`sim_bridge.teacher.hand`: a compliant spring-damper hand, plus pressing for drawing
-along the task's press axis, or along the plan's ``press_direction``, a tilted or curved
-surface's normal, with the F/T force projected on it as the felt force),
-calling ``recorder/start`` before and ``recorder/stop`` after each demonstration. At the
-end it stops guiding and switches ``teach_mode`` off again, so the arm is ready for
-reproduction by lfd_controller.
+target from the arm's pose, and then streams it as the hand's intent to the hand that
+``lfd_sim`` simulates (sim_bridge.sim.hand: a compliant spring-damper, plus pressing
+along the task's press axis or the plan's ``press_direction``, a tilted or curved
+surface's normal, with the felt F/T force; docs/simulation.md), calling
+``recorder/start`` before and ``recorder/stop`` after each demonstration. At the end the
+hand lets go and ``teach_mode`` goes off again, so the arm is ready for reproduction by
+lfd_controller.
 
 Interfaces (relative names, remappable)
 ---------------------------------------
-Subscribes ``franka/ee_pose`` (PoseStamped: the state it answers) and ``ft_sensor/wrench``
-(WrenchStamped: the felt contact force). Publishes ``sim/hand_wrench`` (WrenchStamped,
-stamped with the state it answers, ``frame_id`` axes, at the TCP) and, latched,
+Subscribes ``franka/ee_pose`` (PoseStamped, serialized: the stamp tells how far the
+simulation is; the pose at the start of a session is the plan's start). Publishes the
+intent ``hand/pose`` (PoseStamped), ``hand/twist`` (TwistStamped), ``hand/press``
+(WrenchStamped: press [N] x unit direction, zero = none) stamped in simulated time,
+``hand/engaged`` (std_msgs/Bool, latched: true for a session, false after), and, latched,
 ``demonstrator/state`` (std_msgs/String): ``idle``, ``demonstrating k/N`` (k counts from 1,
 from the move to demonstration k's start pose on), ``done``, or ``error: <reason>``.
 Service ``demonstrator/run`` (std_srvs/Trigger): runs a session and answers when it is
 done (``busy`` if one is running); ``auto_start`` runs one at start-up.
 
-The loop
---------
-Each new ``franka/ee_pose`` (one per simulation step) is answered with exactly one hand
-wrench, computed from the plan sample at the pose's stamp (simulated time since the
-session began) and the TCP velocity by backward differences of the stamped poses. In
-lockstep teach mode the simulation steps once per hand wrench, so the demonstrator is
-the loop's controller: a re-published state (the sim's watchdog, same stamp) is not
-answered twice. The callback is lean (preallocated message, scalar math); the session
-runs in its own thread and never blocks the callback. With ``pause_during_calls`` the
-callback withholds the answer to the state at which a service call is due until the call
-returned, so in lockstep a recording starts and stops at a deterministic simulated time;
-the simulated motion of a session is then bitwise reproducible for a seed (checked on
-the raw poses of two runs). A recorder starved of CPU may still drop a few best-effort
-messages (its log counts the gaps). With a realtime sim set pause_during_calls false.
+The stream
+----------
+Plan sample ``i`` is stamped ``t0 + i dt`` (``t0``: the stamp of the start pose). Every
+``1 / intent_rate`` of plan time, and at each event (recorder start / stop, end), a
+sample goes out, up to ``intent_lookahead`` ahead of the newest ``franka/ee_pose``. In
+lockstep the sim steps strictly up to the newest intent stamp: with
+``pause_during_calls`` the stream stops at each event's sample until the service call
+returned, so the sim waits at exactly the event's simulated time, and a recording
+starts and stops at a deterministic simulated time; the simulated motion of a session
+is then bitwise reproducible for a seed (checked on two runs' bags). With a realtime
+sim set pause_during_calls false (the stream runs on; events are handled when the sim's
+clock passes them). Nothing here runs per simulation step.
 
 MuJoCo's contact lets a *sliding* frictional contact make and break every few steps (the
 normal force alternates between near zero and well above its mean; a sphere on a plane

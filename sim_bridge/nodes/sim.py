@@ -5,9 +5,13 @@ Topics (relative names, remappable)
 Subscribes
     ``franka/effort_command`` (std_msgs/Float64MultiArray, 7 joint torques [Nm] in
     ``robot_model.JOINT_NAMES`` order; wrong length / non-finite: rejected, logged,
-    counted; torques clipped at the limits), ``sim/hand_wrench``
-    (geometry_msgs/WrenchStamped, teach mode only: the teacher's hand wrench [N, Nm] at
-    the TCP point in ``base`` axes, acting on ``panda_link7`` above the F/T sensor).
+    counted; torques clipped at the limits); teach mode only: the person's hand's intent
+    ``hand/pose`` (PoseStamped), ``hand/twist`` (TwistStamped), ``hand/press``
+    (WrenchStamped: press force [N] x unit direction; zero = none) and ``hand/engaged``
+    (std_msgs/Bool, latched), rendered by stamp into the hand's spring-damper that runs
+    here (sim_bridge.sim.hand; docs/simulation.md), and ``sim/hand_wrench``
+    (geometry_msgs/WrenchStamped: an external push [N, Nm] at the TCP point in ``base``
+    axes; both act on ``panda_link7`` above the F/T sensor).
 Publishes
     ``joint_states`` (sensor_msgs/JointState: position, velocity, effort = all motor
     torque applied, by joint name), ``franka/ee_pose`` (geometry_msgs/PoseStamped, TCP in
@@ -46,11 +50,14 @@ stamp; pairing is by order (the controller must answer each ``joint_states`` mes
 exactly one command). If no valid command arrives within ``lockstep_timeout`` of wall
 time (a best-effort state message lost, a controller starting late), the current state
 is re-published (``republished``). Stamps are simulated time, so a lockstep run is
-deterministic for a seed. In teach mode the trigger is ``sim/hand_wrench`` instead
-(one step per hand wrench; commands are added as a zero-order hold).
+deterministic for a seed. In teach mode with the hand engaged the sim steps as far as
+the hand's intent reaches (while the state's stamp is before the newest stamp all three
+intent streams have; commands are added as a zero-order hold); a ``sim/hand_wrench``
+also triggers one step.
 
 ``teach_mode`` (either timing mode, switchable at run time): the sim compensates the
-gravity of arm, sensor and tool itself, the hand wrench acts on link7 (in realtime it
+gravity of arm, sensor and tool itself, the hand wrench acts on link7 (in realtime the
+hand lets go when its intent is older than ``hand_intent_timeout``, a ``sim/hand_wrench``
 is dropped after ``hand_wrench_timeout``), effort commands add to it, and no hold is
 ever engaged.
 
