@@ -27,14 +27,14 @@ demonstrator:
     # name of the simulation node (teach_mode owner; relative: in this node's
     # namespace)
     sim_node: lfd_sim
-    # lockstep: withhold the answer while a service call is pending (determinism;
-    # false with a realtime sim)
+    # lockstep: stop the intent stream at each event until its service call returned
+    # (determinism; false with a realtime sim)
     pause_during_calls: true
     # wall time for a service to appear and to answer [s]
     service_timeout: 10.0
     # wall time without a new ee_pose before a session fails [s]
     state_timeout: 5.0
-    # frame_id of the hand wrench (axes of the sim base)
+    # frame_id of the hand's intent (the sim's base)
     frame_id: base
     # rate of the hand's intent stream (plan samples, simulated time) [Hz]
     intent_rate: 100.0

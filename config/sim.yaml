@@ -65,7 +65,8 @@ lfd_sim:
     command_timeout: 0.01
     # lockstep: wall time before the state is re-published [s]
     lockstep_timeout: 0.1
-    # gravity compensation + sim/hand_wrench input (run-time settable)
+    # gravity compensation + the person's hand (hand/* intent, sim/hand_wrench push;
+    # run-time settable)
     teach_mode: false
     # realtime teach mode: a hand wrench older than this is dropped [s]
     hand_wrench_timeout: 0.2

@@ -24,7 +24,8 @@ PROCESS_MODULES = {
 PROCESS_TESTS = {
     'test_crisp': {'test_playback_crisp_streams',
                    'test_arrival_timing_from_the_crisp_streams_reproduces_watering'},
-    'test_demonstrator': {'test_two_drawing_demonstrations_over_topics'},
+    'test_demonstrator': {'test_two_drawing_demonstrations_over_topics',
+                          'test_two_sessions_from_one_seed_give_identical_bags'},
     'test_full_stiffness': {'test_a_push_along_and_across_the_spread'},
     'test_realtime': {'test_controller_and_sim_threads_get_the_settings',
                       'test_refused_priority_and_memory_lock_warn_and_the_controller_runs_on',

@@ -426,3 +426,55 @@ def test_two_drawing_demonstrations_over_topics(tmp_path):
     assert abs(demos[0].t[-1] - demos[1].t[-1]) > 0.05
     n = min(len(demos[0].t), len(demos[1].t))
     assert np.abs(demos[0].position[:n, 1:] - demos[1].position[:n, 1:]).max() > 0.003
+
+
+def _bag_samples(path):
+    """{stamp_ns: (x, y, z, qx, qy, qz, qw, fx, fy, fz, tx, ty, tz)} of a bag's pose and
+    wrench messages (the stamp pairs them: one state of the sim)."""
+    from lfd_ros.io.bags import _read_topics
+    topics = _read_topics(str(path), ['/franka/ee_pose', '/ft_sensor/wrench'])
+    out = {}
+    for m in topics['/franka/ee_pose'][1]:
+        p, o = m.pose.position, m.pose.orientation
+        out[m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec] = [p.x, p.y, p.z, o.x,
+                                                                      o.y, o.z, o.w]
+    wrench = {}
+    for m in topics['/ft_sensor/wrench'][1]:
+        f, t = m.wrench.force, m.wrench.torque
+        wrench[m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec] = [f.x, f.y, f.z,
+                                                                         t.x, t.y, t.z]
+    return {k: tuple(v + wrench[k]) for k, v in out.items() if k in wrench}
+
+
+def test_two_sessions_from_one_seed_give_identical_bags(tmp_path):
+    """The hand in lfd_sim, its intent streamed by stamp: two lockstep sessions from the
+    same seed record the same states bit for bit (a best-effort message the recorder
+    dropped under load is missing from one bag only, so the states both bags hold are
+    compared, and they must be nearly all)."""
+    params = {'task': 'drawing', 'n_demos': 1, 'seed': 5, 'drawing.segments': 1,
+              'drawing.speed': 0.12, 'drawing.pause_max': 0.3, 'drawing.pause_min': 0.2}
+    runs = []
+    for run in range(2):
+        out = tmp_path / f'run{run}'
+        with ros_session() as (group, h, _):
+            group.start('lfd_sim', params={'scene': 'whiteboard', 'mode': 'lockstep'})
+            group.start('lfd_recorder', params={'demo_dir': str(out), 'task': 'drawing',
+                                                'record_raw': False})
+            states = h.collect(String, '/demonstrator/state', qos.LATCHED)
+            demo = group.start('lfd_demonstrator', params=params)
+
+            def finished():
+                return states and (states[-1][1].data == 'done'
+                                   or states[-1][1].data.startswith('error'))
+            assert wait_until(finished, 240.0, 0.2), demo.log_text()[-2000:]
+            assert states[-1][1].data == 'done', demo.log_text()[-2000:]
+        runs.append(_bag_samples(out / 'drawing' / 'demo_000'))
+    a, b = runs
+    common = sorted(set(a) & set(b))
+    assert len(common) >= 0.98 * max(len(a), len(b)) and len(common) > 1000
+    assert min(a) == min(b) and max(a) == max(b)     # the recording: same simulated span
+    differ = [k for k in common if a[k] != b[k]]
+    assert not differ, f'{len(differ)} of {len(common)} states differ, first at {differ[0]}'
+    # and the arm did move and press (not a trivially identical rest)
+    x = np.array([a[k] for k in common])
+    assert np.ptp(x[:, 1]) > 0.02 and x[:, 7].mean() > 1.0

@@ -24,8 +24,8 @@ from lfd_ros.ros import qos
 from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id, wait_until
 from lfd_ros.core.robot_model import JOINT_NAMES, RobotModel
 from lfd_ros.tasks import HOME_Q
-from lfd_ros.ros.conversions import fill_wrench_msg, pose_from_msg, stamp_to_sec, \
-    wrench_from_msg
+from lfd_ros.ros.conversions import fill_pose_msg, fill_wrench_msg, pose_from_msg, \
+    stamp_to_sec, wrench_from_msg
 from sim_bridge.sim import scenes
 
 
@@ -380,5 +380,71 @@ def test_realtime_teach_mode_hand_guiding():
             assert np.linalg.norm(client.dq) < 0.7 * speed_released
             assert np.abs(w.mean(axis=0)[:3]).max() < 0.05     # no contact, noise only
             assert not client.stats['holding'] and client.stats['stale_events'] == 0
+        finally:
+            client.close()
+
+
+def test_the_hand_intent_drives_the_lockstep_as_far_as_it_reaches():
+    """The hand inside lfd_sim: the sim steps while its state is before the newest stamp
+    all three intent streams have, then waits there; the hand pulls the arm towards the
+    intended pose; a malformed intent message is rejected and counted; hand/engaged false
+    lets go (the stream's end)."""
+    from geometry_msgs.msg import TwistStamped
+    from std_msgs.msg import Bool
+    with private_group() as group:
+        start_sim(group, mode='lockstep', scene='empty', teach_mode=True,
+                  ft_noise_force=0.0, ft_noise_torque=0.0)
+        client = SimClient(group.domain_id)
+        try:
+            n = client.node
+            pubs = {'pose': n.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT),
+                    'twist': n.create_publisher(TwistStamped, 'hand/twist', qos.SETPOINT),
+                    'press': n.create_publisher(WrenchStamped, 'hand/press', qos.SETPOINT)}
+            engaged = n.create_publisher(Bool, 'hand/engaged', qos.LATCHED)
+            assert wait_until(lambda: client.q is not None and client.poses, 30)
+            with client.lock:
+                t0, p0, q0 = client.poses[-1][1:]
+            assert wait_until(lambda: all(p.get_subscription_count() for p in pubs.values()),
+                              30)
+            target = p0 + np.array([0.0, 0.03, 0.0])
+
+            def intent(stamp_ns, which=('pose', 'twist', 'press'), position=target):
+                for key in which:
+                    msg = {'pose': PoseStamped, 'twist': TwistStamped,
+                           'press': WrenchStamped}[key]()
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
+                    if key == 'pose':
+                        fill_pose_msg(msg, position, q0)
+                    pubs[key].publish(msg)
+
+            t0_ns = round(t0 * 1e9)
+            engaged.publish(Bool(data=True))
+            for k in range(0, 31):                     # 300 ms of intent, 100 Hz
+                intent(t0_ns + k * 10_000_000)
+            intent(t0_ns + 400_000_000, which=('pose', 'twist'))   # press missing: not yet
+            end = t0 + 0.3
+            assert wait_until(lambda: client.poses and client.poses[-1][1] >= end - 1e-9, 60)
+            time.sleep(0.5)                          # ... and it waits there
+            with client.lock:
+                stamps = [s for _, s, *_ in client.poses]
+                p1 = client.poses[-1][2]
+            assert max(stamps) == pytest.approx(end, abs=1e-9)
+            assert p1[1] - p0[1] > 0.005             # pulled towards the intended pose
+            # malformed: a non-finite hand/pose is rejected, the node lives on
+            bad = PoseStamped()
+            bad.pose.position.x = math.nan
+            bad.header.stamp.sec, bad.header.stamp.nanosec = divmod(t0_ns + 500_000_000,
+                                                                    10 ** 9)
+            pubs['pose'].publish(bad)
+            assert client.wait_stats(lambda s: s['rejected_hand_intent'] >= 1, 30)
+            intent(t0_ns + 400_000_000, which=('press',))   # now 400 ms reach
+            assert wait_until(lambda: client.poses[-1][1] >= t0 + 0.4 - 1e-9, 60)
+            engaged.publish(Bool(data=False))        # let go: the intent is forgotten
+            time.sleep(0.3)
+            intent(t0_ns + 600_000_000)
+            time.sleep(0.5)
+            with client.lock:
+                assert max(s for _, s, *_ in client.poses) == pytest.approx(t0 + 0.4, abs=1e-9)
+            assert client.wait_stats(lambda s: s['hand_steps'] >= 400, 30)
         finally:
             client.close()

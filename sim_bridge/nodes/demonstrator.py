@@ -100,14 +100,14 @@ PARAMS = {
                                    'false after'),
     'sim_node': ParamSpec('lfd_sim', 'name of the simulation node (teach_mode owner; '
                           'relative: in this node\'s namespace)'),
-    'pause_during_calls': ParamSpec(True, 'lockstep: withhold the answer while a service '
-                                    'call is pending (determinism; false with a realtime '
-                                    'sim)'),
+    'pause_during_calls': ParamSpec(True, 'lockstep: stop the intent stream at each event '
+                                    'until its service call returned (determinism; false '
+                                    'with a realtime sim)'),
     'service_timeout': ParamSpec(10.0, 'wall time for a service to appear and to answer [s]',
                                  0.1, 600.0),
     'state_timeout': ParamSpec(5.0, 'wall time without a new ee_pose before a session fails '
                                '[s]', 0.1, 600.0),
-    'frame_id': ParamSpec('base', 'frame_id of the hand wrench (axes of the sim base)'),
+    'frame_id': ParamSpec('base', "frame_id of the hand's intent (the sim's base)"),
     'intent_rate': ParamSpec(100.0, "rate of the hand's intent stream (plan samples, "
                              'simulated time) [Hz]', 1.0, 1000.0),
     'intent_lookahead': ParamSpec(0.05, 'how far ahead of the newest franka/ee_pose the '

@@ -153,8 +153,8 @@ PARAMS = {
                                  'hold (the reflex) [s]', 1e-4, 10.0),
     'lockstep_timeout': ParamSpec(0.1, 'lockstep: wall time before the state is '
                                   're-published [s]', 1e-3, 10.0),
-    'teach_mode': ParamSpec(False, 'gravity compensation + sim/hand_wrench input (run-time '
-                            'settable)'),
+    'teach_mode': ParamSpec(False, "gravity compensation + the person's hand (hand/* "
+                            'intent, sim/hand_wrench push; run-time settable)'),
     'hand_wrench_timeout': ParamSpec(0.2, 'realtime teach mode: a hand wrench older than '
                                      'this is dropped [s]', 1e-3, 10.0),
     'frame_id': ParamSpec('base', 'frame of ee_pose and of the wrench axes'),
