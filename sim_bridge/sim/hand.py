@@ -127,17 +127,22 @@ class SimulatedHand:
         self._felt_direction = None
 
     def observe(self, t, position, quaternion):
-        """The TCP pose of the state at ``t`` [s] (each step, engaged or not: the velocity
+        """The TCP pose of the state at ``t`` [s] (each step while engaged: the velocity
         estimate by backward differences, as the demonstrator's)."""
-        self.diff.update(t, position, quaternion)
+        self.diff.update(t, position.tolist(), quaternion.tolist())
 
     def wrench(self, t, position, quaternion, ft_force):
         """Hand wrench (6,) [N, Nm] at the TCP, base axes, for the state at ``t`` [s]
-        (after :meth:`observe`), with the F/T contact force ``ft_force`` (3,) [N] (tool
-        on environment, base axes) felt along the press direction."""
+        (after :meth:`observe`), with the F/T contact force ``ft_force`` (first 3 values
+        [N]: tool on environment, base axes) felt along the press direction. Arrays in;
+        the returned array is reused."""
         dt = 1e-3 if self._t_prev is None else min(max(t - self._t_prev, 1e-5), 0.05)
         self._t_prev = t
         tp, tq, tv, tw, press, direction = self.intent.sample(t)
+        # Python floats, not numpy scalars, into the scalar law (several times cheaper)
+        position, quaternion = position.tolist(), quaternion.tolist()
+        ft_force = ft_force[:3].tolist()
+        tp, tq, tv, tw = tp.tolist(), tq.tolist(), tv.tolist(), tw.tolist()
         # the felt force: the contact force along the direction pressed in now, or last
         # (the teacher's hand kept feeling along its press axis between presses)
         if direction is not None:
@@ -145,5 +150,6 @@ class SimulatedHand:
         n = self._felt_direction
         measured = 0.0 if n is None else \
             ft_force[0] * n[0] + ft_force[1] * n[1] + ft_force[2] * n[2]
-        return self.law.wrench(dt, position, quaternion, self.diff.velocity, self.diff.omega,
-                               tp, tq, tv, tw, press, measured, direction)
+        return self.law.wrench(dt, position, quaternion, self.diff.velocity.tolist(),
+                               self.diff.omega.tolist(), tp, tq, tv, tw, press, measured,
+                               direction)

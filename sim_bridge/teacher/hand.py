@@ -209,8 +209,8 @@ class PoseDifferentiator:
         self.velocity = np.zeros(3)
         self.omega = np.zeros(3)
         self._t = None
-        self._p = np.zeros(3)
-        self._q = np.array([1.0, 0.0, 0.0, 0.0])
+        self._p = [0.0, 0.0, 0.0]               # Python floats: cheap scalar arithmetic
+        self._q = [1.0, 0.0, 0.0, 0.0]
 
     def reset(self):
         self._t = None
@@ -232,6 +232,7 @@ class PoseDifferentiator:
             rx, ry, rz = rotvec_between1(quaternion, self._q)
             w[0], w[1], w[2] = rx * inv, ry * inv, rz * inv
         self._t = t
-        self._p[:] = position
-        self._q[:] = quaternion
+        self._p = [float(position[0]), float(position[1]), float(position[2])]
+        self._q = [float(quaternion[0]), float(quaternion[1]), float(quaternion[2]),
+                   float(quaternion[3])]
         return v, w
