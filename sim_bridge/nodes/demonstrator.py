@@ -77,6 +77,8 @@ NODE = 'demonstrator'
 _NS = 1_000_000_000
 
 _STAMP = struct.Struct('<iI')
+#: wall time [s] the sim may stand still before the intent from its clock on is sent again
+_RESEND_AFTER = 0.5
 
 
 # The task parameters ('task' and every task's plan parameters '<task>.<field>') come from
@@ -171,7 +173,7 @@ class Demonstrator(Node):
         self._raw_pose = None           # the newest pose, serialized
         self._n_states = 0
         self._wall_last_state = time.monotonic()
-        self.counters = {'rejected_poses': 0, 'intent_samples': 0}
+        self.counters = {'rejected_poses': 0, 'intent_samples': 0, 'resent': 0}
         self._session_lock = threading.Lock()
         self._stop = threading.Event()
         self.session_result = None      # (success, message) of the last session
@@ -378,9 +380,19 @@ class Demonstrator(Node):
                           | {len(plan) - 1})
             lookahead_ns = int(p['intent_lookahead'] * _NS)
             pause = p['pause_during_calls']
+            # a sample sent before the sim's readers matched would be lost (volatile), and
+            # the sim would wait for it: stream only to a matched hand
+            deadline = time.monotonic() + p['state_timeout']
+            while not all(pub.get_subscription_count() for pub in
+                          (self.pub_pose, self.pub_twist, self.pub_press, self.pub_engaged)):
+                if time.monotonic() > deadline or self._stop.is_set():
+                    raise SessionError('nobody subscribes to hand/pose, hand/twist, '
+                                       'hand/press and hand/engaged (is lfd_sim running?)')
+                time.sleep(0.01)
             self._publish_engaged(True)
             engaged = True
             k = 0                       # next grid sample to publish
+            t_seen, wall_seen = -1, time.monotonic()
             wall0, t_rec0 = time.monotonic(), t0_ns
             for ev in events:
                 t_ev = t0_ns + ev.index * dt_ns
@@ -395,6 +407,16 @@ class Demonstrator(Node):
                         k += 1
                     if t_sim >= t_ev:
                         break
+                    if t_sim > t_seen:
+                        t_seen, wall_seen = t_sim, time.monotonic()
+                    elif time.monotonic() - wall_seen > _RESEND_AFTER:
+                        # the sim waits for intent it did not get: send again from where
+                        # it is (a repeated sample replaces itself: the same motion)
+                        k0 = k
+                        while k > 0 and t0_ns + grid[k - 1] * dt_ns > t_sim:
+                            k -= 1
+                        self.counters['resent'] += k0 - k
+                        wall_seen = time.monotonic()
                     if self._stop.is_set():
                         raise SessionError('shutting down')
                     silent = time.monotonic() - wall_last
