@@ -93,7 +93,7 @@ from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 from lfd_ros.tasks import scene_names
 from sim_bridge.sim.hand import SimulatedHand
 from sim_bridge.sim.simulation import Simulation
-from sim_bridge.teacher.hand import HandGains
+from sim_bridge.sim.hand_law import HandGains
 
 __all__ = ['SimNode', 'NODE', 'PARAMS', 'main']
 

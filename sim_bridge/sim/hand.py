@@ -1,5 +1,5 @@
 """The person's hand inside the simulation: the hand's intent, rendered by stamp, and its
-spring-damper (:class:`~sim_bridge.teacher.hand.TeacherHand`) run at the physics rate.
+spring-damper (:class:`~sim_bridge.sim.hand_law.TeacherHand`) run at the physics rate.
 
 A person guiding the arm changes what they *want* (where the tool should go, how hard
 the pen should press) on a 10-100 ms scale; what makes the guiding a 1 kHz loop is the
@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from lfd_ros.core.control.setpoints import SetpointTrack
-from sim_bridge.teacher.hand import HandGains, PoseDifferentiator, TeacherHand
+from sim_bridge.sim.hand_law import HandGains, PoseDifferentiator, TeacherHand
 
 __all__ = ['HandIntent', 'SimulatedHand']
 

@@ -1,7 +1,7 @@
 """What the scripted teacher does: the two tasks of the thesis as time-sampled hand targets.
 
 The demonstrator (``sim_bridge.nodes.demonstrator``) guides the gravity-compensated arm
-with a compliant hand (:mod:`sim_bridge.teacher.hand`) along a :class:`HandPlan`: the intended
+with a compliant hand (:mod:`sim_bridge.sim.hand_law`, run by lfd_sim) along a :class:`HandPlan`: the intended
 TCP pose, its velocity and (for drawing) the intended pressing force, sampled every
 ``dt`` of simulated time for a whole session of N demonstrations, with the instants at
 which the recorder is started and stopped. This module builds those plans; it is pure
