@@ -479,6 +479,8 @@ class SimNode(Node):
                 if not self.context.ok():
                     break
                 executor.spin_once(timeout_sec=0.0)
+                for drain in self._hand_drains:   # the hand's intent (stamped, streamed
+                    drain()                       # ahead: every few steps is enough)
             remaining = deadline - time.monotonic_ns()
             if remaining > 0:
                 if busy:                      # keep the core awake to the deadline
@@ -496,8 +498,6 @@ class SimNode(Node):
             hand = take_hand()
             if hand is not None:
                 self._on_hand_wrench(hand)
-            for drain in self._hand_drains:
-                drain()
             self._realtime_step(time.monotonic_ns())
 
     def _realtime_step(self, now):
