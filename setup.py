@@ -33,6 +33,7 @@ setup(
         'numpy>=1.24',
         'scipy>=1.10',
         'pyyaml',
+        'tqdm>=4.60',  # lfd-experiment's live progress bars
         'rosbags>=0.10',
         'pin>=3.0',
         'mujoco>=3.1',

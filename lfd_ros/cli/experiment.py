@@ -32,6 +32,7 @@ import signal
 import sys
 
 from lfd_ros.cli.common import CliError, run
+from lfd_ros.experiment.progress import run_plan
 from lfd_ros.experiment.robot import Progress, RobotExperiment  # noqa: F401  (re-exported)
 from lfd_ros.tasks import get_task, resolve, task_names
 
@@ -88,13 +89,16 @@ def _run(args, argv=None):
              else (args.task,))
     os.makedirs(args.out, exist_ok=True)
     summary = {}
+    # the whole run's phases, for the estimated time left (lfd_ros.experiment.progress)
+    run_state = Progress.plan_run(run_plan(tasks, args.demos or (2 if args.quick else 5),
+                                           args.quick, not args.no_realtime))
     for task in tasks:
         spec = get_task(task)
-        if not spec.robot:      # its own experiment (the Fig. 5 ablation)
-            metrics = resolve(spec.experiment)(os.path.join(args.out, task), Progress(task),
-                                               args)
+        if not spec.robot:      # its own experiment (the Fig. 5 ablation, the constraints)
+            metrics = resolve(spec.experiment)(os.path.join(args.out, task),
+                                               Progress(task, run=run_state), args)
         else:
-            metrics = RobotExperiment(task, args).run()
+            metrics = RobotExperiment(task, args, run=run_state).run()
         summary[task] = metrics
     print(f'{PROG}: results in {os.path.abspath(args.out)}: '
           + ', '.join(f'{t}/report.md' for t in summary))

@@ -125,20 +125,26 @@ class ExperimentClient:
         """The latest /clock [s] (simulated time), or None."""
         return self._sim_time
 
-    def wait_for(self, predicate, timeout, what):
-        """Poll ``predicate()`` every 50 ms; OrchestrationError naming ``what`` on timeout."""
+    def wait_for(self, predicate, timeout, what, poll=None):
+        """Poll ``predicate()`` every 50 ms (and ``poll()``, e.g. a progress bar, every
+        0.5 s); OrchestrationError naming ``what`` on timeout."""
         deadline = time.monotonic() + timeout
+        next_poll = 0.0
         while time.monotonic() < deadline:
             value = predicate()
             if value:
                 return value
+            if poll is not None and time.monotonic() >= next_poll:
+                poll()
+                next_poll = time.monotonic() + 0.5
             time.sleep(0.05)
         raise OrchestrationError(f'timed out after {timeout:.0f} s waiting for {what}')
 
-    def wait_state(self, key, values, timeout):
+    def wait_state(self, key, values, timeout, poll=None):
         values = (values,) if isinstance(values, str) else tuple(values)
         return self.wait_for(lambda: self.states.get(key) in values and self.states[key],
-                             timeout, f'{key} in {values} (last: {self.states.get(key)!r})')
+                             timeout, f'{key} in {values} (last: {self.states.get(key)!r})',
+                             poll=poll)
 
     def reset_sim_time(self):
         """Forget the last /clock (a new simulation starts its time from 0)."""
@@ -157,10 +163,11 @@ class ExperimentClient:
                       f'{dt} s of simulated time')
 
     # ------------------------------------------------------------------ actions
-    def call(self, service, timeout=30.0, check=True):
+    def call(self, service, timeout=30.0, check=True, poll=None):
         """Call a std_srvs/Trigger service; returns its message (raises on failure).
 
-        With ``check=False`` returns ``(success, message)`` instead of raising.
+        With ``check=False`` returns ``(success, message)`` instead of raising; ``poll()``
+        is called every 0.5 s while the call is under way (a progress bar).
         """
         cli = self._clients.get(service)
         if cli is None:
@@ -170,8 +177,12 @@ class ExperimentClient:
         future = cli.call_async(Trigger.Request())
         done = threading.Event()
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            raise OrchestrationError(f'service {service} did not answer within {timeout:.0f} s')
+        deadline = time.monotonic() + timeout
+        while not done.wait(0.5 if poll is not None else timeout):
+            if time.monotonic() >= deadline:
+                raise OrchestrationError(f'service {service} did not answer within '
+                                         f'{timeout:.0f} s')
+            poll()
         res = future.result()
         if check and not res.success:
             raise OrchestrationError(f'{service} failed: {res.message}')

@@ -121,6 +121,8 @@ def _demonstrate_and_learn(exp, g, client, scene=None, sim_extra=None):
     p.phase('demonstrate', f'{exp.task}: {exp.n_demos} demonstrations (scene '
                            f'{scene or exp.scene})')
     demo_dir = os.path.join(exp.bag_root, exp.task)
+    from lfd_ros.experiment.fingerprint import remove_fingerprint
+    remove_fingerprint(exp.bag_root)
     if os.path.isdir(demo_dir):
         import shutil
         shutil.rmtree(demo_dir)
@@ -130,7 +132,8 @@ def _demonstrate_and_learn(exp, g, client, scene=None, sim_extra=None):
         demo_params.update({f'{exp.task}.{k}': v for k, v in exp.spec.quick_plan.items()})
     demonstrator = g.start('lfd_demonstrator', params=demo_params,
                            log_name=f'demonstrator_{exp.task}')
-    client.call('/demonstrator/run', timeout=1800 if not exp.quick else 600)
+    client.call('/demonstrator/run', timeout=1800 if not exp.quick else 600,
+                poll=exp.demo_poll(client))
     demonstrator.stop()
     p.phase('learn', f'{exp.task}: learner/learn')
     learner = g.start('lfd_learner', log_name=f'learner_{exp.task}', params={
@@ -139,7 +142,27 @@ def _demonstrate_and_learn(exp, g, client, scene=None, sim_extra=None):
     learner.stop()
     from lfd_ros.io.model_file import LfDModel
     exp.model = LfDModel.load(exp.model_path)
+    from lfd_ros.experiment.fingerprint import write_fingerprint
+    write_fingerprint(exp.bag_root, exp.demo_fingerprint(), exp.model_path)
     return sim, rec
+
+
+def _reusable_model(exp, other_out):
+    """The model file of ``other_out`` (another task directory of the same run, e.g.
+    ``OUT/drawing``) when its recorded fingerprint matches what ``exp`` would demonstrate
+    (:func:`lfd_ros.experiment.fingerprint.reuse_mismatch`), else None (with a note why)."""
+    from lfd_ros.experiment.fingerprint import read_fingerprint, reuse_mismatch
+    recorded = read_fingerprint(os.path.join(other_out, 'bags'))
+    if recorded is None:
+        return None
+    why = reuse_mismatch(recorded, exp.demo_fingerprint())
+    model = recorded.get('model') or os.path.join(other_out, 'model.npz')
+    if why is None and not os.path.isfile(model):
+        why = f'model {model} missing'
+    if why is not None:
+        exp.progress.note(f'{exp.task}: not reusing {other_out}: {why}')
+        return None
+    return model
 
 
 def force_figure(path, title, runs, sigma):
@@ -207,8 +230,19 @@ def _tilted(base, g, client):
     from lfd_ros.tasks import get_scene
     p = base.progress
     exp = base.Exp('drawing')
-    sim, rec = _demonstrate_and_learn(exp, g, client)
-    _stop(sim)
+    model = _reusable_model(exp, os.path.join(base.args.out, 'drawing'))
+    if model is not None:      # the drawing task's, from the same scene, plan and seed
+        p.phase('demonstrate', f'drawing: reusing the drawing task\'s model {model} '
+                               '(same scene, plan, seed and count: fingerprint matches)')
+        from lfd_ros.io.model_file import LfDModel
+        exp.model_path = model
+        exp.model = LfDModel.load(model)
+        rec = g.start('lfd_recorder', log_name=f'recorder_{exp.task}',
+                      params={'demo_dir': exp.bag_root, 'task': exp.task,
+                              'record_raw': False})
+    else:
+        sim, rec = _demonstrate_and_learn(exp, g, client)
+        _stop(sim)
     upright = get_scene(exp.scene).surface_geometry()           # the board, upright
     tilted = get_scene('whiteboard_tilted').surface_geometry()
     rot = tilted.rotation @ upright.rotation.T

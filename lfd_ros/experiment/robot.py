@@ -1,6 +1,6 @@
 """The protocol of a robot task of ``lfd-experiment`` (see :mod:`lfd_ros.cli.experiment`):
 demonstrate, learn, reproduce each variant, generalise, the realtime check, over the node
-processes; and the per-phase progress lines.
+processes; the progress (:mod:`lfd_ros.experiment.progress`).
 
 :class:`RobotExperiment` raises :class:`~lfd_ros.experiment.client.OrchestrationError`
 (naming the task and its log directory) when a node does not do its part.
@@ -15,49 +15,24 @@ import numpy as np
 
 from lfd_ros.core import quaternion as Q
 from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id
+from lfd_ros.experiment.progress import Progress, parse_demo_state
 from lfd_ros.io.params import config_dir
 from lfd_ros.tasks import get_task, task_names
 
 __all__ = ['Progress', 'RobotExperiment']
 
 
-class Progress:
-    """One line per phase on the terminal, with the phase's wall time."""
-
-    def __init__(self, task):
-        self.task = task
-        self.t0 = time.monotonic()
-        self.timings = {}
-        self._phase = None
-        self._start = None
-
-    def phase(self, name, what=''):
-        self.end()
-        self._phase, self._start = name, time.monotonic()
-        print(f'[{self.task}] {name}: {what}', flush=True)
-
-    def note(self, msg):
-        print(f'[{self.task}]   {msg}', flush=True)
-
-    def end(self):
-        if self._phase is not None:
-            dt = time.monotonic() - self._start
-            self.timings[self._phase] = round(self.timings.get(self._phase, 0.0) + dt, 3)
-            print(f'[{self.task}]   {self._phase} done in {dt:.1f} s', flush=True)
-            self._phase = None
-
-
 class RobotExperiment:
     """The protocol of one robot task (a registered task with the robot, e.g. watering)."""
 
-    def __init__(self, task, args):
+    def __init__(self, task, args, run=None):
         self.task = task
         self.spec = get_task(task)
         self.args = args
         self.out = os.path.abspath(os.path.join(args.out, task))
         self.bag_root = os.path.join(self.out, 'bags')
         self.model_path = os.path.join(self.out, 'model.npz')
-        self.progress = Progress(task)
+        self.progress = Progress(task, run=run)   # run: the whole run's plan (estimates)
         self.scene = self.spec.scene
         self.tool = self.spec.tool
         self.quick = args.quick
@@ -104,6 +79,22 @@ class RobotExperiment:
         if self.controller is not None:
             self.controller.stop()
             self.controller = None
+
+    def demo_fingerprint(self):
+        """The fingerprint of this task's demonstrations as this run would make them
+        (:mod:`lfd_ros.experiment.fingerprint`): scene, plan (defaults with the run's
+        overrides), seed, count, F/T path, code versions."""
+        from lfd_ros.experiment.fingerprint import demo_fingerprint
+        plan = {k: pp.default for k, pp in self.spec.plan_parameters().items()}
+        if self.quick:
+            plan.update(self.spec.quick_plan)
+        return demo_fingerprint(self.task, self.scene, plan, self.args.seed, self.n_demos,
+                                extra={'ft': self.ft_mode})
+
+    def demo_poll(self, client):
+        """The progress update while lfd_demonstrator runs: its k/N, the sim's clock."""
+        return lambda: self.progress.update(
+            client.sim_time(), *parse_demo_state(client.states.get('/demonstrator/state')))
 
     def _reset_arm(self, client, q):
         client.set_params('lfd_sim', {'initial_q': list(map(float, q))})
@@ -163,6 +154,8 @@ class RobotExperiment:
         if self.args.reuse and have:
             p.phase('demonstrate', f'--reuse: keeping the bags in {demo_dir}')
         else:
+            from lfd_ros.experiment.fingerprint import remove_fingerprint
+            remove_fingerprint(self.bag_root)      # the bags are rewritten from here on
             if have:
                 import shutil
                 shutil.rmtree(demo_dir)
@@ -174,7 +167,8 @@ class RobotExperiment:
                 demo_params.update({f'{self.task}.{k}': v
                                     for k, v in self.spec.quick_plan.items()})
             demonstrator = g.start('lfd_demonstrator', params=demo_params)
-            client.call('/demonstrator/run', timeout=1800 if not self.quick else 600)
+            client.call('/demonstrator/run', timeout=1800 if not self.quick else 600,
+                        poll=self.demo_poll(client))
             demonstrator.stop()
         p.phase('learn', 'learner/learn (DTW, rolling-window inference, DMP)')
         learner = g.start('lfd_learner', params={'demo_dir': self.bag_root, 'task': self.task,
@@ -183,6 +177,9 @@ class RobotExperiment:
         learner.stop()
         from lfd_ros.io.model_file import LfDModel
         self.model = LfDModel.load(self.model_path)
+        if not (self.args.reuse and have):   # what the bags and the model came from
+            from lfd_ros.experiment.fingerprint import write_fingerprint
+            write_fingerprint(self.bag_root, self.demo_fingerprint(), self.model_path)
         client.set_params('lfd_sim', {'teach_mode': False})
         # min_subscribers: this client and the controller started for each reproduction (a
         # fresh process may take seconds to be discovered; setpoints before that are lost)
@@ -355,7 +352,8 @@ class RobotExperiment:
         tau = float(self.model.dmp.tau_)
         if name in ('K_var', 'generalised') and not self.quick:
             self._timelapse(client, name, tau)      # Fig. 4: frames while it runs
-        client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold))
+        client.wait_state('/lfd/playback/state', 'done', timeout=60 + 20 * (tau + hold),
+                          poll=lambda: self.progress.update(client.sim_time()))
         msg = client.call('/recorder/stop', timeout=60)
         bag_dir = os.path.join(self.out, 'bags', f'repro_{name}')
         bag = sorted(os.path.join(bag_dir, d) for d in os.listdir(bag_dir)
