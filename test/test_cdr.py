@@ -120,3 +120,33 @@ def test_wrench_stamped_read_and_written_as_rclpy_does(frame_id):
     pm = deserialize_message(p.write([1, 2, 3, 0, 0, 0.6, 0.8], 5), PoseStamped)
     o = pm.pose.orientation
     assert (pm.pose.position.z, o.z, o.w, pm.header.stamp.nanosec) == (3, 0.6, 0.8, 5)
+
+
+@pytest.mark.parametrize('frame_id', ['', 'base', 'fr3_link0'])
+def test_pose_stamped_read_as_rclpy_writes_it(frame_id):
+    """read_pose_stamped (the recorder's and the playback's 1 kHz franka/ee_pose) against
+    rclpy's own serializer, ROS (x, y, z, w) order kept; truncated and foreign buffers
+    raise ValueError."""
+    from lfd_ros.ros.cdr import read_pose_stamped
+    from lfd_ros.ros.conversions import pose_from_values
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 999_999_999
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = 0.5, -0.125, 0.75
+    o.x, o.y, o.z, o.w = 0.0, 0.6, 0.0, 0.8
+    raw = serialize_message(msg)
+    assert read_pose_stamped(raw) == (7, 999_999_999, frame_id,
+                                      (0.5, -0.125, 0.75, 0.0, 0.6, 0.0, 0.8))
+    pos, quat = pose_from_values(read_pose_stamped(raw)[3])
+    assert pos.tolist() == [0.5, -0.125, 0.75] and quat.tolist() == [0.8, 0.0, 0.6, 0.0]
+    with pytest.raises(ValueError, match='truncated'):
+        read_pose_stamped(raw[:-8])
+    with pytest.raises(ValueError, match='little-endian'):
+        read_pose_stamped(b'\x00\x00' + raw[2:])
+    o.w = 0.9                                          # off the unit sphere: rejected
+    with pytest.raises(ValueError, match='norm'):
+        pose_from_values(read_pose_stamped(serialize_message(msg))[3])
+    o.w = float('nan')
+    with pytest.raises(ValueError, match='non-finite'):
+        pose_from_values(read_pose_stamped(serialize_message(msg))[3])

@@ -107,8 +107,9 @@ from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
                                         CRISP_MAX_TRANSLATIONAL, crisp_stiffness, crisp_wrench)
 from lfd_ros.ros import qos
 from lfd_ros.io.model_file import STIFFNESS_MODES, LfDModel, ModelError
+from lfd_ros.ros.cdr import read_pose_stamped
 from lfd_ros.ros.conversions import (fill_pose_msg, fill_wrench_msg, pose_from_msg,
-                                     pose_from_ros_list)
+                                     pose_from_ros_list, pose_from_values)
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
@@ -251,7 +252,10 @@ class Playback(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._pub_sel = self.create_publisher(Float64MultiArray, 'lfd/selection', qos.LATCHED)
         self._pub_state = self.create_publisher(String, 'lfd/playback/state', qos.LATCHED)
-        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE)
+        # serialized (raw): the 1 kHz stream is only kept as the latest pose here, a
+        # message object per sample would cost the lockstep pair CPU (docs/performance.md)
+        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
+                                 raw=True)
         self.create_subscription(PoseStamped, 'lfd/goal_pose', self._on_goal, qos.INPUT)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -281,10 +285,10 @@ class Playback(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
-    def _on_pose(self, msg):
+    def _on_pose(self, data):
         try:
-            pos, quat = pose_from_msg(msg)
-        except ValueError as exc:
+            pos, quat = pose_from_values(read_pose_stamped(data)[3])
+        except (ValueError, TypeError) as exc:
             self._n_bad_pose += 1
             self.get_logger().warning(f'/franka/ee_pose: malformed message dropped ({exc}); '
                                       f'{self._n_bad_pose} so far', throttle_duration_sec=1.0)

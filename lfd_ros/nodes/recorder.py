@@ -81,14 +81,14 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
 from lfd_ros.core.pairing import pair_wrenches
 from lfd_ros.io.bags import POSE_TYPE, WRENCH_TYPE, DemoBagError, DemoBagWriter
-from lfd_ros.ros.conversions import pose_from_msg, stamp_to_ns, wrench_from_msg
+from lfd_ros.ros.cdr import read_pose_stamped, read_wrench_stamped
+from lfd_ros.ros.conversions import pose_from_values, wrench_from_values
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 
@@ -346,16 +346,16 @@ class Recorder(Node):
         if recording and self.p['record_raw']:
             self._writer.write_raw(self._raw_topic(self._pose_topic), data,
                                    self.get_clock().now().nanoseconds)
-        try:
-            msg = deserialize_message(data, PoseStamped)
-            pos, quat = pose_from_msg(msg)
+        try:    # by hand, not deserialize_message: the 1 kHz stream's cost (docs/performance.md)
+            sec, nsec, frame_id, values = read_pose_stamped(data)
+            pos, quat = pose_from_values(values)
         except (ValueError, TypeError) as exc:
             self._invalid(self._pose, exc, recording)
             return
-        self._pose.frame_id = msg.header.frame_id
+        self._pose.frame_id = frame_id
         self._fresh(self._pose)
         if recording:
-            self._write(self._sampler.add_pose(stamp_to_ns(msg.header.stamp), pos, quat))
+            self._write(self._sampler.add_pose(sec * 1_000_000_000 + nsec, pos, quat))
 
     def _on_wrench(self, data, info):
         recording = self._in_recording(info)
@@ -363,15 +363,15 @@ class Recorder(Node):
             self._writer.write_raw(self._raw_topic(self._wrench_topic), data,
                                    self.get_clock().now().nanoseconds)
         try:
-            msg = deserialize_message(data, WrenchStamped)
-            wrench = wrench_from_msg(msg)
+            sec, nsec, frame_id, values = read_wrench_stamped(data)
+            wrench = wrench_from_values(values)
         except (ValueError, TypeError) as exc:
             self._invalid(self._wrench, exc, recording)
             return
-        self._wrench.frame_id = msg.header.frame_id
+        self._wrench.frame_id = frame_id
         self._fresh(self._wrench)
         if recording:
-            self._write(self._sampler.add_wrench(stamp_to_ns(msg.header.stamp), wrench))
+            self._write(self._sampler.add_wrench(sec * 1_000_000_000 + nsec, wrench))
 
     def _write(self, samples):
         for t_ns, pos, quat, wrench in samples:

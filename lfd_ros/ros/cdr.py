@@ -24,7 +24,7 @@ import struct
 import numpy as np
 
 __all__ = ['JointStateReader', 'MessageWriter', 'LayoutMismatch', 'read_float64_array',
-           'read_wrench_stamped']
+           'read_pose_stamped', 'read_wrench_stamped']
 
 _U32 = struct.Struct('<I')
 _ENCAP_LE = (b'\x00\x01', b'\x00\x03')      # CDR_LE, PL_CDR_LE
@@ -254,6 +254,31 @@ def read_float64_array(raw):
         raise ValueError('truncated Float64MultiArray') from None
 
 
+def _read_stamped(raw, body, what):
+    """(sec, nanosec, frame_id, body's doubles) of a serialized ``Header`` + a body of
+    doubles (``body``: its struct); ValueError naming ``what`` for a buffer not one."""
+    try:
+        if raw[:2] not in _ENCAP_LE:
+            raise ValueError('not little-endian CDR')
+        sec, nsec = struct.unpack_from('<iI', raw, 4)
+        (n,) = _U32.unpack_from(raw, 12)         # frame_id, length with the NUL
+        frame_id = bytes(raw[16:16 + max(n - 1, 0)]).decode('utf-8', 'replace')
+        start = _align(16 + n, 8)
+        if start + body.size > len(raw):
+            raise ValueError('truncated')
+        return sec, nsec, frame_id, body.unpack_from(raw, start)
+    except struct.error:
+        raise ValueError(f'truncated {what}') from None
+
+
+def read_pose_stamped(raw):
+    """(sec, nanosec, frame_id, (px, py, pz, qx, qy, qz, qw)) of a serialized
+    ``geometry_msgs/PoseStamped`` (ROS quaternion order, as on the wire): the 1 kHz
+    franka/ee_pose without a Python message object. Raises ValueError for a buffer that
+    is not one."""
+    return _read_stamped(raw, _POSE, 'PoseStamped')
+
+
 def read_wrench_stamped(raw):
     """(sec, nanosec, frame_id, (fx, fy, fz, tx, ty, tz)) of a serialized
     ``geometry_msgs/WrenchStamped``. Raises ValueError for a buffer that is not one."""
@@ -272,3 +297,4 @@ def read_wrench_stamped(raw):
 
 
 _WRENCH = struct.Struct('<6d')
+_POSE = struct.Struct('<7d')

@@ -44,6 +44,24 @@ def pose_from_msg(msg, normalize_tol=1e-3):
     return pos, _unit_quaternion(quat, 'pose.orientation', normalize_tol)
 
 
+def pose_from_values(values, normalize_tol=1e-3):
+    """(px, py, pz, qx, qy, qz, qw) as on the wire (:func:`lfd_ros.ros.cdr.read_pose_stamped`)
+    -> (position (3,) [m], quaternion (4,) wxyz), checked as :func:`pose_from_msg`."""
+    pos = np.array(values[:3], dtype=float)
+    quat = np.array((values[6], values[3], values[4], values[5]), dtype=float)
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
+        raise ValueError('pose: non-finite position or orientation')
+    return pos, _unit_quaternion(quat, 'pose.orientation', normalize_tol)
+
+
+def wrench_from_values(values):
+    """(fx, fy, fz, tx, ty, tz) -> (6,) [N, Nm], checked as :func:`wrench_from_msg`."""
+    out = np.array(values, dtype=float)
+    if out.shape != (6,) or not np.all(np.isfinite(out)):
+        raise ValueError('wrench: non-finite value')
+    return out
+
+
 def _unit_quaternion(quat, what, normalize_tol):
     """A finite (w, x, y, z) quaternion of a message, normalised; ValueError naming
     ``what`` if it is zero or its norm is off by more than ``normalize_tol``."""
