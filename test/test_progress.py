@@ -96,3 +96,21 @@ def test_a_terminal_gets_a_tqdm_bar():
     assert p._bar is not None and p._bar.n == 1
     p.end()
     assert '\r' in out.getvalue() and '1/2' in out.getvalue()
+
+
+def test_a_phase_without_steps_updates_from_its_first_clock():
+    """A reproduction: no k/N, the simulated seconds count from the phase's first /clock;
+    one plain line (its start), none per update."""
+    out = io.StringIO()
+    p = Progress('watering', stream=out, run=Progress.plan_run(
+        [('watering', task_plan(1, 2, realtime=False))]))
+    p.phase('reproduce', 'K_var')
+    p.update(None)                     # no /clock yet: nothing
+    for t in (12.0, 12.5, 14.0):
+        p.update(t)
+    p.end()
+    lines = [ln for ln in out.getvalue().splitlines() if 'simulated' in ln]
+    assert lines == ['[watering] reproduce  0.0 s simulated  phase ~22 s left  '
+                     'run ~1 min 08 s left']
+    # 9 s nominal at the 0.4 prior: 22.5 s each for this one, the other reproduction and
+    # the demonstration still in the plan (it did not run here)

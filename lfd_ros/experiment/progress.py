@@ -197,7 +197,7 @@ class Progress:
         if self._sim0 is None:
             self._sim0 = sim_time
         self._sim_last = sim_time
-        new_step = k != self._step
+        new_step = k != self._step or self._step_sim0 is None
         if new_step:
             if self._step is not None and self._phase == 'demonstrate':
                 self._demo_s.append(max(sim_time - self._step_sim0, 0.0))
