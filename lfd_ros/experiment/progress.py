@@ -143,6 +143,7 @@ class Progress:
         self._step = None
         self._step_sim0 = self._sim0 = self._sim_last = None
         self._demo_s = []
+        self._broken = False
         self.run = run if run is not None else {'rate': SimRate(), 'items': []}
 
     @staticmethod
@@ -192,8 +193,16 @@ class Progress:
     def update(self, sim_time, k=None, n=None):
         """The phase is at simulated time ``sim_time`` [s] (the sim's clock, None if not
         known yet), on step ``k`` of ``n`` (demonstration k of N, from 1)."""
-        if self._phase is None or sim_time is None:
+        if self._phase is None or sim_time is None or self._broken:
             return
+        try:
+            self._update(sim_time, k, n)
+        except Exception as exc:  # noqa: BLE001 - a display never aborts the experiment
+            self._broken = True
+            print(f'[{self.task}]   progress display off: {exc!r}', file=self.stream,
+                  flush=True)
+
+    def _update(self, sim_time, k, n):
         if self._sim0 is None:
             self._sim0 = sim_time
         self._sim_last = sim_time
