@@ -63,7 +63,9 @@ def test_not_a_terminal_gives_plain_lines_per_demonstration_and_learns_the_rate(
     p.phase('demonstrate', '3 demonstrations')
     for t, k in [(0.0, 1), (4.0, 1), (10.0, 2), (15.0, 2), (20.0, 3), (25.0, 3)]:
         p.update(t, k, 3)
-    wall[0] = 150.0                                   # 25 simulated s in 50 wall s
+    wall[0] = 150.0
+    p.update(26.0, 3, 3)                             # 50 s since the line of 3/3: one more
+    p.update(26.5, 3, 3)                             # and not again right after                                   # 25 simulated s in 50 wall s
     assert p.demo_seconds() == pytest.approx(10.0)     # two measured: 10 s each
     p.end()
     text = out.getvalue()
@@ -71,12 +73,13 @@ def test_not_a_terminal_gives_plain_lines_per_demonstration_and_learns_the_rate(
     lines = text.splitlines()
     assert [ln for ln in lines if ' 1/3 ' in ln or ' 2/3 ' in ln or ' 3/3 ' in ln] == [
         ln for ln in lines if 'simulated' in ln]
-    assert sum('simulated' in ln for ln in lines) == 3   # one line per demonstration
+    assert sum('simulated' in ln for ln in lines) == 4   # one per demonstration, + 1 (30 s)
+    assert '3/3  6.0 s simulated' in text
     assert lines[-1].startswith('[drawing]   demonstrate done in ')
     # the phase's simulated 25 s over its wall time is the rate now; the rest of the run:
     # two reproductions of one 10 s demonstration each at that rate
     rate = run['rate'].value
-    assert p.timings['demonstrate'] == 50.0 and rate == pytest.approx(0.5)
+    assert p.timings['demonstrate'] == 50.0 and rate == pytest.approx(26.5 / 50.0)
     p.phase('reproduce', 'K_var')
     phase_left, run_left = p.estimates(0.0)
     assert phase_left == pytest.approx(10.0 / rate)

@@ -19,6 +19,8 @@ __all__ = ['NOMINAL_DEMO_S', 'PRIOR_SIM_PER_WALL', 'Progress', 'SimRate', 'forma
 NOMINAL_DEMO_S = {'watering': 9.0, 'drawing': 22.0, 'drawing_tilted': 12.0, 'wiping': 15.0,
                   'constraint': 16.0}
 DEFAULT_DEMO_S = 15.0
+#: a plain progress line at least this often [s wall] (besides one per step)
+PLAIN_PERIOD_S = 30.0
 #: simulated seconds per wall second of a lockstep phase before one is measured
 PRIOR_SIM_PER_WALL = 0.4
 
@@ -144,6 +146,7 @@ class Progress:
         self._step_sim0 = self._sim0 = self._sim_last = None
         self._demo_s = []
         self._broken = False
+        self._last_line = -float('inf')     # wall time of the last plain progress line
         self.run = run if run is not None else {'rate': SimRate(), 'items': []}
 
     @staticmethod
@@ -215,7 +218,9 @@ class Progress:
         phase_left, run_left = self.estimates(max(sim_time - self._sim0, 0.0))
         if self._tty():
             self._draw_bar(k, n, sim_s, phase_left, run_left)
-        elif new_step:            # plain: one line per step, never a carriage return
+        elif new_step or self.clock() - self._last_line >= PLAIN_PERIOD_S:
+            # plain: a line per step and every PLAIN_PERIOD_S, never a carriage return
+            self._last_line = self.clock()
             print(plain_line(self.task, self._phase, k, n, sim_s, phase_left, run_left),
                   file=self.stream, flush=True)
 
