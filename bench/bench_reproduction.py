@@ -9,7 +9,8 @@ the same run (issue 22).
    ``lfd_recorder`` recording, and the experiment client logging the setpoints -- one
    reproduction of a learned model (``RobotExperiment._reproduce``), its simulated
    seconds per wall second measured from the client's samples of /clock while the
-   playback runs (the reset and the controller's settling excluded).
+   playback runs (the reset and the controller's settling excluded), and each
+   process's CPU time per simulated millisecond over the same window (/proc).
 
 Printed: both as simulated steps per wall second and their ratio (target >= 0.8).
 The model: ``--model PATH`` (a ``model.npz`` of ``--task``), else one is made first with
@@ -63,7 +64,10 @@ def bench_reproduction(task, model_path, out, variant=None):
 
             def poll():
                 if client.states.get('/lfd/playback/state') == 'running':
-                    samples.append((time.monotonic(), client.sim_time()))
+                    procs = {p.name: p.pid for p in g.procs if p.alive()}
+                    cpu = {name: cpu_seconds(pid) for name, pid in procs.items()}
+                    cpu['client (this process)'] = cpu_seconds(os.getpid())
+                    samples.append((time.monotonic(), client.sim_time(), cpu))
             exp.progress.update = lambda *_a, **_k: poll()
             dmp = exp.model.dmp
             exp._reproduce(g, client, variant or exp.spec.main_variant, dmp.start_position_,
@@ -74,8 +78,22 @@ def bench_reproduction(task, model_path, out, variant=None):
     samples = [s for s in samples if s[1] is not None]
     if len(samples) < 3:
         raise RuntimeError(f'too few samples of a playing reproduction: {samples}')
-    (w0, s0), (w1, s1) = samples[0], samples[-1]
-    return (s1 - s0) / (w1 - w0), len(samples)
+    (w0, s0, c0), (w1, s1, c1) = samples[0], samples[-1], samples[-1][2]
+    c0 = samples[0][2]
+    # CPU ms each process spent per simulated ms while the playback ran
+    cpu = {k: (c1[k] - c0[k]) / (s1 - s0) for k in c1 if k in c0 and c1[k] is not None
+           and c0[k] is not None}
+    return (s1 - s0) / (w1 - w0), len(samples), cpu
+
+
+def cpu_seconds(pid):
+    """User + system CPU seconds of process ``pid`` (with its threads), None if gone."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def main(argv=None):
@@ -92,7 +110,7 @@ def main(argv=None):
         print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; '
               f'model {model}')
         bare_before = bench_lockstep(args.seconds, {})
-        ratio, n = bench_reproduction(args.task, os.path.abspath(model), tmp)
+        ratio, n, cpu = bench_reproduction(args.task, os.path.abspath(model), tmp)
         bare_after = bench_lockstep(args.seconds, {})
     bare = 0.5 * (bare_before + bare_after)    # the pair before and after, averaged
     repro = 1000.0 * ratio
@@ -102,6 +120,11 @@ def main(argv=None):
           f'{bare_after:.0f})')
     print(f'{"lockstep reproduction, all nodes":44s} {repro:10.0f} {ratio:8.2f} '
           f'{repro / bare:8.2f}   ({n} samples of /clock)')
+    print('CPU ms per simulated ms while the playback ran (2 cores: up to 2 per wall ms):')
+    for name, c in sorted(cpu.items(), key=lambda kv: -kv[1]):
+        print(f'  {name:42s} {c:6.3f}')
+    print(f'  {"sum":42s} {sum(cpu.values()):6.3f}; wall ms per simulated ms '
+          f'{1.0 / ratio:.3f}')
     print(f'target reproduction >= 0.8 x bare pair: '
           f'{"met" if repro >= 0.8 * bare else "NOT met"} ({repro / bare:.2f}); load '
           f'average now {os.getloadavg()[0]:.2f}')
