@@ -78,8 +78,7 @@ def bench_reproduction(task, model_path, out, variant=None):
     samples = [s for s in samples if s[1] is not None]
     if len(samples) < 3:
         raise RuntimeError(f'too few samples of a playing reproduction: {samples}')
-    (w0, s0, c0), (w1, s1, c1) = samples[0], samples[-1], samples[-1][2]
-    c0 = samples[0][2]
+    (w0, s0, c0), (w1, s1, c1) = samples[0], samples[-1]
     # CPU ms each process spent per simulated ms while the playback ran
     cpu = {k: (c1[k] - c0[k]) / (s1 - s0) for k in c1 if k in c0 and c1[k] is not None
            and c0[k] is not None}
