@@ -36,7 +36,27 @@ def make_model(task, out):
     return os.path.join(out, task, 'model.npz')
 
 
-def bench_reproduction(task, model_path, out, variant=None):
+def free_domain(seed, tries=20, listen_s=2.0):
+    """A ROS_DOMAIN_ID where no node is seen within ``listen_s`` (other runs share the
+    machine; a pid-based pick alone can collide with one of theirs)."""
+    import rclpy
+    from rclpy.context import Context
+    from lfd_ros.experiment.processes import pick_domain_id
+    for k in range(tries):
+        domain = pick_domain_id(seed + 131 * k)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node('bench_domain_probe', context=ctx)
+        time.sleep(listen_s)
+        others = [n for n in node.get_node_names() if n != 'bench_domain_probe']
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        if not others:
+            return domain
+    raise RuntimeError('no free ROS_DOMAIN_ID found')
+
+
+def bench_reproduction(task, model_path, out, domain_id, variant=None):
     """(simulated s per wall s while the playback runs, samples) of one lockstep
     reproduction of ``model_path`` with every node of lfd-experiment's."""
     from lfd_ros.experiment.client import ExperimentClient
@@ -49,7 +69,7 @@ def bench_reproduction(task, model_path, out, variant=None):
     os.makedirs(os.path.join(exp.out, 'logs'), exist_ok=True)
     exp.model_path, exp.model = model_path, LfDModel.load(model_path)
     samples = []          # (wall s, simulated s) while the playback runs
-    with ProcessGroup(log_dir=os.path.join(exp.out, 'logs')) as g:
+    with ProcessGroup(domain_id=domain_id, log_dir=os.path.join(exp.out, 'logs')) as g:
         client = ExperimentClient()
         try:
             g.start('lfd_sim', params={'scene': exp.scene, 'mode': 'lockstep',
@@ -108,9 +128,10 @@ def main(argv=None):
         model = args.model or make_model(args.task, tmp)
         print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; '
               f'model {model}')
-        bare_before = bench_lockstep(args.seconds, {})
-        ratio, n, cpu = bench_reproduction(args.task, os.path.abspath(model), tmp)
-        bare_after = bench_lockstep(args.seconds, {})
+        domain = free_domain(os.getpid() + 4242)
+        bare_before = bench_lockstep(args.seconds, {}, domain_id=domain)
+        ratio, n, cpu = bench_reproduction(args.task, os.path.abspath(model), tmp, domain)
+        bare_after = bench_lockstep(args.seconds, {}, domain_id=domain)
     bare = 0.5 * (bare_before + bare_after)    # the pair before and after, averaged
     repro = 1000.0 * ratio
     print(f'{"":44s} {"steps/s":>10s} {"x 1 kHz":>8s} {"/ bare":>8s}')

@@ -140,8 +140,8 @@ def bench_ping_pong(seconds):
                 p.wait()
 
 
-def bench_lockstep(seconds, params, listen='minimal'):
-    with ProcessGroup() as group:
+def bench_lockstep(seconds, params, listen='minimal', domain_id=None):
+    with ProcessGroup(domain_id=domain_id) as group:
         sim = group.start('lfd_sim', params=dict({'mode': 'lockstep', 'scene': 'whiteboard',
                                                  'stats_period': 10.0}, **params))
         if not wait_until(lambda: 'lfd_sim: scene' in sim.log_text() or not sim.alive(), 60):
