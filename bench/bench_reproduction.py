@@ -28,32 +28,13 @@ from argparse import Namespace
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_sim import bench_lockstep  # noqa: E402  (the same bare pair as bench_sim)
+from lfd_ros.experiment.processes import free_domain_id  # noqa: E402
 
 
 def make_model(task, out):
     subprocess.run([sys.executable, '-m', 'lfd_ros.cli.experiment', task, '--quick',
                     '--no-realtime', '--out', out], check=True, stdout=subprocess.DEVNULL)
     return os.path.join(out, task, 'model.npz')
-
-
-def free_domain(seed, tries=20, listen_s=2.0):
-    """A ROS_DOMAIN_ID where no node is seen within ``listen_s`` (other runs share the
-    machine; a pid-based pick alone can collide with one of theirs)."""
-    import rclpy
-    from rclpy.context import Context
-    from lfd_ros.experiment.processes import pick_domain_id
-    for k in range(tries):
-        domain = pick_domain_id(seed + 131 * k)
-        ctx = Context()
-        rclpy.init(context=ctx, domain_id=domain)
-        node = rclpy.create_node('bench_domain_probe', context=ctx)
-        time.sleep(listen_s)
-        others = [n for n in node.get_node_names() if n != 'bench_domain_probe']
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        if not others:
-            return domain
-    raise RuntimeError('no free ROS_DOMAIN_ID found')
 
 
 def bench_reproduction(task, model_path, out, domain_id, variant=None):
@@ -128,7 +109,7 @@ def main(argv=None):
         model = args.model or make_model(args.task, tmp)
         print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; '
               f'model {model}')
-        domain = free_domain(os.getpid() + 4242)
+        domain = free_domain_id(os.getpid() + 4242)
         bare_before = bench_lockstep(args.seconds, {}, domain_id=domain)
         ratio, n, cpu = bench_reproduction(args.task, os.path.abspath(model), tmp, domain)
         bare_after = bench_lockstep(args.seconds, {}, domain_id=domain)

@@ -324,12 +324,12 @@ def run_constraint(out, progress, args):
     """The experiment (module docstring): metrics.json and report.md in ``out``."""
     import json
     from lfd_ros.experiment.client import ExperimentClient, OrchestrationError
-    from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id
+    from lfd_ros.experiment.processes import ProcessGroup, free_domain_id
     os.makedirs(out, exist_ok=True)
     base = _Base(args, out, progress)
     metrics = {'task': 'constraint'}
     try:
-        with ProcessGroup(domain_id=pick_domain_id(os.getpid() + 977),
+        with ProcessGroup(domain_id=free_domain_id(os.getpid() + 977),
                           log_dir=os.path.join(out, 'logs')) as g:
             client = ExperimentClient()
             try:

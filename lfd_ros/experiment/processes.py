@@ -17,7 +17,7 @@ import sys
 import tempfile
 import time
 
-__all__ = ['ros_env', 'pick_domain_id', 'console_scripts', 'node_command', 'NodeProcess',
+__all__ = ['ros_env', 'pick_domain_id', 'free_domain_id', 'console_scripts', 'node_command', 'NodeProcess',
            'ProcessGroup']
 
 
@@ -25,6 +25,30 @@ def pick_domain_id(seed=None):
     """A ROS_DOMAIN_ID in [1, 100] that differs between concurrent runs (pid based)."""
     base = os.getpid() if seed is None else int(seed)
     return 1 + (base * 7919) % 100
+
+
+def free_domain_id(seed, tries=20, listen_s=1.5):
+    """A ROS_DOMAIN_ID (from :func:`pick_domain_id` of ``seed``, then others) on which
+    no node is seen within ``listen_s`` [s]: on a machine shared with other runs a
+    pid-based pick alone can land on a domain one of theirs uses, and the two runs'
+    nodes then answer each other's service calls. Falls back to the first pick."""
+    import rclpy
+    from rclpy.context import Context
+    first = pick_domain_id(seed)
+    for k in range(tries):
+        domain = pick_domain_id(int(seed) + 131 * k)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        try:
+            node = rclpy.create_node('lfd_domain_probe', context=ctx)
+            time.sleep(listen_s)
+            busy = [n for n in node.get_node_names() if n != 'lfd_domain_probe']
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+        if not busy:
+            return domain
+    return first
 
 
 def ros_env(domain_id, extra=None):

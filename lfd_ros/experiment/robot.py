@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from lfd_ros.core import quaternion as Q
-from lfd_ros.experiment.processes import ProcessGroup, pick_domain_id
+from lfd_ros.experiment.processes import ProcessGroup, free_domain_id
 from lfd_ros.experiment.progress import Progress, parse_demo_state
 from lfd_ros.io.params import config_dir
 from lfd_ros.tasks import get_task, task_names
@@ -109,7 +109,7 @@ class RobotExperiment:
     def run(self):
         from lfd_ros.experiment.client import ExperimentClient, OrchestrationError
         os.makedirs(self.out, exist_ok=True)
-        domain = pick_domain_id(os.getpid() + 17 * task_names().index(self.task))
+        domain = free_domain_id(os.getpid() + 17 * task_names().index(self.task))
         try:
             with ProcessGroup(domain_id=domain, log_dir=os.path.join(self.out, 'logs')) as g:
                 client = ExperimentClient()
