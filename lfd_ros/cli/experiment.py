@@ -24,7 +24,10 @@ What a task brings -- scene, tool, demonstrator plan, variants, generalisation, 
 is its registry entry (:mod:`lfd_ros.tasks`); TASK is any registered task.
 ``orientation`` is the Fig. 5 ablation (no robot needed). Output per task:
 ``OUT/<task>/metrics.json``, ``report.md`` and PNG figures; bags and the model are kept
-(``--reuse`` skips the recording and learns from the kept bags).
+(``--reuse`` skips the recording and learns from the kept bags), with
+``bags/fingerprint.json`` saying what they came from (the constraint experiment reuses the
+drawing task's model when it matches). Progress: a tqdm bar per phase in a terminal,
+plain lines otherwise (:mod:`lfd_ros.experiment.progress`).
 """
 import argparse
 import os

@@ -1,7 +1,9 @@
 """``lfd-experiment constraint``: motion and force on a geometry that is not the base axes
 (the thesis' open problem, sections 5-6), over the real node processes:
 
-1. **tilted**: drawing demonstrated on the upright board, reproduced on the board tilted
+1. **tilted**: drawing demonstrated on the upright board (or the drawing task's model of
+   the same run reused, when its recorded fingerprint -- scene, plan, seed, count --
+   matches: :mod:`lfd_ros.experiment.fingerprint`), reproduced on the board tilted
    30 deg about y and 20 deg about z (``whiteboard_tilted``), its pose given to
    ``lfd_playback`` as a vision system would (``surface.pose``), PI force feedback;
    once with S in the board's frame (``constraint_frame: surface``) and once with the
