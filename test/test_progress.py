@@ -117,3 +117,17 @@ def test_a_phase_without_steps_updates_from_its_first_clock():
                      'run ~1 min 08 s left']
     # 9 s nominal at the 0.4 prior: 22.5 s each for this one, the other reproduction and
     # the demonstration still in the plan (it did not run here)
+
+
+def test_a_new_sims_clock_from_zero_restarts_the_count():
+    """The client may show the previous sim's last time before the new sim's first."""
+    out = io.StringIO()
+    wall = [0.0]
+    p = Progress('constraint', stream=out, clock=lambda: wall[0],
+                 run=Progress.plan_run([('constraint', task_plan(2, 0, False))]))
+    p.phase('demonstrate', '2')
+    p.update(40.0, 1, 2)          # stale: the previous sim's time
+    p.update(0.5, 1, 2)           # the new sim's
+    wall[0] = 31.0
+    p.update(6.5, 1, 2)
+    assert '1/2  6.0 s simulated' in out.getvalue()

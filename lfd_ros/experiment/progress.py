@@ -206,8 +206,12 @@ class Progress:
                   flush=True)
 
     def _update(self, sim_time, k, n):
-        if self._sim0 is None:
+        if self._sim0 is None or sim_time < self._sim_last:
+            # the first clock of the phase, or a new sim's (its time starts from 0; the
+            # client may have shown the previous sim's last time first)
             self._sim0 = sim_time
+            if self._step_sim0 is not None:
+                self._step_sim0 = sim_time
         self._sim_last = sim_time
         new_step = k != self._step or self._step_sim0 is None
         if new_step:
