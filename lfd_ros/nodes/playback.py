@@ -120,8 +120,9 @@ from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
                                         CRISP_MAX_TRANSLATIONAL, crisp_stiffness, crisp_wrench)
 from lfd_ros.ros import qos
 from lfd_ros.io.model_file import STIFFNESS_MODES, LfDModel, ModelError
+from lfd_ros.ros.cdr import read_pose_stamped
 from lfd_ros.ros.conversions import (fill_pose_msg, fill_wrench_msg, pose_from_msg,
-                                     pose_from_ros_list)
+                                     pose_from_ros_list, pose_from_values)
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
@@ -275,7 +276,10 @@ class Playback(Node):
         self._pub_state = self.create_publisher(String, 'lfd/playback/state', qos.LATCHED)
         self._pub_stats = self.create_publisher(String, 'lfd/playback/stats', qos.LATCHED)
         self._current_stamp_ns = None   # header stamp of the latest franka/ee_pose [ns]
-        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE)
+        # serialized (raw): the 1 kHz stream is only kept as the latest pose here, a
+        # message object per sample would cost the lockstep pair CPU (docs/performance.md)
+        self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
+                                 raw=True)
         self.create_subscription(PoseStamped, 'lfd/goal_pose', self._on_goal, qos.INPUT)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -305,16 +309,17 @@ class Playback(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
-    def _on_pose(self, msg):
+    def _on_pose(self, data):
         try:
-            pos, quat = pose_from_msg(msg)
-        except ValueError as exc:
+            sec, nanosec, _, values = read_pose_stamped(data)
+            pos, quat = pose_from_values(values)
+        except (ValueError, TypeError) as exc:
             self._n_bad_pose += 1
             self.get_logger().warning(f'/franka/ee_pose: malformed message dropped ({exc}); '
                                       f'{self._n_bad_pose} so far', throttle_duration_sec=1.0)
             return
         self._current = (pos, quat, time.monotonic())
-        self._current_stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        self._current_stamp_ns = sec * 1_000_000_000 + nanosec
 
     def _pose_input(self, msg, topic, counter):
         """(position, quaternion) of a pose input in the node's frame, or None: rejected
