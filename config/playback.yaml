@@ -46,6 +46,9 @@ playback:
       # phase stopping: weight of the orientation error in e, e^2 = |dp|^2 +
       # (rot_weight angle)^2 [m/rad]
       rot_weight: 0.1
+      # phase stopping: error deadband [m], the steady tracking error of normal
+      # reproduction: e is replaced by max(0, e - deadband)
+      deadband: 0.005
       # phase stopping: state "held" while the DMP's time rate is below this [-]
       held_below: 0.5
     # frame of the setpoints and of accepted goals (the base frame)

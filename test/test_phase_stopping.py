@@ -76,3 +76,26 @@ def test_tracking_error_combines_position_and_weighted_angle():
     assert tracking_error([0.03, 0.0, 0.04], q1, np.zeros(3), q2, 0.0) == pytest.approx(0.05)
     assert phase_stop_factor(0.0, 1.0) == 1.0
     assert phase_stop_factor(100.0, 0.1) == pytest.approx(0.5)
+
+
+def test_deadband_subtracts_the_steady_error():
+    # deadband 0 is the paper's law, exactly
+    for e in (0.0, 0.003, 0.01, 0.05):
+        assert phase_stop_factor(3e5, e, 0.0) == phase_stop_factor(3e5, e)
+        assert phase_stop_factor(3e5, e, 0.0) == 1.0 / (1.0 + 3e5 * e ** 2)
+    # at or below the deadband the rate is exactly 1
+    for e in (0.0, 0.001, 0.004999, 0.005):
+        assert phase_stop_factor(3e5, e, 0.005) == 1.0
+    # above it the excess counts: 15 mm with a 5 mm deadband is 10 mm of error
+    assert phase_stop_factor(3e5, 0.015, 0.005) == pytest.approx(1.0 / (1.0 + 3e5 * 1e-4))
+    assert phase_stop_factor(3e5, 0.015, 0.005) > phase_stop_factor(3e5, 0.015)
+
+
+def test_step_held_inside_the_deadband_is_step(dmp):
+    a, b = dmp.stepper(), dmp.stepper()
+    for _ in range(200):
+        oa = a.step(0.001)
+        ob, factor = b.step_held(0.001, 3e5, 0.004, 0.005)
+        assert factor == 1.0
+        for u, v in zip(oa, ob):
+            assert np.array_equal(u, v)

@@ -19,7 +19,8 @@ from lfd_ros.pipeline import learn_from_paths
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                         'lfd_ros', 'data', 'example_demos')
-ALPHA_ERR = 3e4          # [1/m^2]: a 1 cm error slows the DMP to 1/4, 2 cm to 1/13
+ALPHA_ERR = 3e5          # [1/m^2]: 1 cm beyond the deadband slows the DMP to 1/31
+DEADBAND = 0.005         # [m]: the steady tracking error of the unheld run stays under it
 HOLD = 2.0               # [s] simulated
 
 
@@ -91,7 +92,8 @@ def _run(model_path, alpha_err, hold):
         rec = _Recorder(h.node)
         group.start('lfd_playback', params={
             'model_path': model_path, 'use_sim_time': True, 'hold_after': 1.5,
-            'min_subscribers': 2, 'phase_stop.alpha_err': float(alpha_err)})
+            'min_subscribers': 2, 'phase_stop.alpha_err': float(alpha_err),
+            'phase_stop.deadband': DEADBAND})
         pub = h.node.create_publisher(PointStamped, '/push/hold', qos.INPUT)
         assert wait_until(lambda: rec.t is not None and len(rec.poses) > 5, 60.0), 'no sim'
         resp = h.start_playback()
@@ -146,10 +148,13 @@ def test_a_held_can_pauses_the_task_and_it_resumes_without_a_jump(model_path):
                           held=r['stats'].get('held_time', 0.0))
     e_free = float(np.linalg.norm(free['poses'][-1, 1:] - goal))
     print(f"\nphase stopping, watering, the can held {HOLD:g} s mid-motion:\n"
-          f"  alpha_err {ALPHA_ERR:g}: reference-arm gap during the hold max "
+          f"  alpha_err {ALPHA_ERR:g}, deadband {DEADBAND * 1e3:g} mm: reference-arm gap "
+          f"during the hold max "
           f"{rows['on']['gap'] * 1e3:.1f} mm, peak TCP speed after release "
           f"{rows['on']['speed']:.3f} m/s, final error {rows['on']['final'] * 1e3:.2f} mm "
-          f"(unheld {e_free * 1e3:.2f} mm), held {rows['on']['held']:.2f} s\n"
+          f"(unheld {e_free * 1e3:.2f} mm, max tracking error "
+          f"{free['stats'].get('max_tracking_error', 0.0) * 1e3:.1f} mm), held "
+          f"{rows['on']['held']:.2f} s\n"
           f"  alpha_err 0:   reference ran ahead by up to {rows['off']['gap'] * 1e3:.1f} mm, "
           f"peak TCP speed after release {rows['off']['speed']:.3f} m/s, final error "
           f"{rows['off']['final'] * 1e3:.2f} mm")

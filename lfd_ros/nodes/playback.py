@@ -176,6 +176,9 @@ PARAMS = {
     'phase_stop.rot_weight': ParamSpec(0.1, 'phase stopping: weight of the orientation '
                                        'error in e, e^2 = |dp|^2 + (rot_weight angle)^2 '
                                        '[m/rad]', 0.0, 10.0),
+    'phase_stop.deadband': ParamSpec(0.005, 'phase stopping: error deadband [m], the '
+                                     'steady tracking error of normal reproduction: e is '
+                                     'replaced by max(0, e - deadband)', 0.0, 1.0),
     'phase_stop.held_below': ParamSpec(0.5, 'phase stopping: state "held" while the '
                                        "DMP's time rate is below this [-]", 0.0, 1.0),
     'frame_id': ParamSpec('base', 'frame of the setpoints and of accepted goals (the base '
@@ -536,7 +539,8 @@ class Playback(Node):
                 ref = item
             err = tracking_error(self._current[0], self._current[1], ref[1], ref[2],
                                  p['phase_stop.rot_weight'])
-        out, factor = run.stepper.step_held(run.dt, run.alpha_err, err)
+        out, factor = run.stepper.step_held(run.dt, run.alpha_err, err,
+                                            p['phase_stop.deadband'])
         run.max_error = max(run.max_error, err)
         held = factor < p['phase_stop.held_below']
         if held:

@@ -27,16 +27,21 @@ def tracking_error(position, quaternion, ref_position, ref_quaternion, rot_weigh
     return math.sqrt(e2)
 
 
-def phase_stop_factor(alpha_err, error):
+def phase_stop_factor(alpha_err, error, deadband=0.0):
     """Phase stopping (Ijspeert et al. 2013, eq. 2.12): the rate of the DMP's time,
-    ``1 / (1 + alpha_err e^2)`` [-], so that ``tau x' = -alpha_x x / (1 + alpha_err e^2)``.
+    ``1 / (1 + alpha_err e_eff^2)`` [-], so that ``tau x' = -alpha_x x / (1 + alpha_err
+    e_eff^2)``, with ``e_eff = max(0, e - deadband)``.
 
-    ``alpha_err`` [1/m^2], ``e`` [m] (:func:`tracking_error`). ``alpha_err = 0`` gives
-    exactly 1.0.
+    ``alpha_err`` [1/m^2], ``e`` [m] (:func:`tracking_error`), ``deadband`` [m]: the
+    steady tracking error of normal reproduction, which must not slow the DMP (0: the
+    paper's law). ``alpha_err = 0`` or ``e <= deadband`` gives exactly 1.0.
     """
     if alpha_err == 0.0:
         return 1.0
-    return 1.0 / (1.0 + float(alpha_err) * float(error) ** 2)
+    e_eff = float(error) - float(deadband)
+    if e_eff <= 0.0:
+        return 1.0
+    return 1.0 / (1.0 + float(alpha_err) * e_eff ** 2)
 
 
 class DMPStepper:
@@ -195,9 +200,9 @@ class DMPStepper:
         self._terms = self._integ.goal_terms(self._goal, self._start)
 
     # ---------------------------------------------------------------- integration
-    def step_held(self, dt, alpha_err, error):
+    def step_held(self, dt, alpha_err, error, deadband=0.0):
         """Phase stopping: advance the DMP's time by ``dt * phase_stop_factor(alpha_err,
-        error)`` (:func:`phase_stop_factor`) and return :meth:`output`.
+        error, deadband)`` (:func:`phase_stop_factor`) and return :meth:`output`.
 
         The whole DMP (canonical and transformation systems) runs on the slowed time, so
         ``tau x' = -alpha_x x / (1 + alpha_err e^2)`` as in Ijspeert et al. 2013 and the
@@ -206,7 +211,7 @@ class DMPStepper:
         the reference off the demonstrated path). With ``alpha_err = 0`` this is
         ``step(dt)`` exactly. Returns ``(output, factor)``.
         """
-        factor = phase_stop_factor(alpha_err, error)
+        factor = phase_stop_factor(alpha_err, error, deadband)
         return self.step(dt if factor == 1.0 else float(dt) * factor), factor
 
     def step(self, dt):
