@@ -5,11 +5,11 @@ torques ``J^T F`` of a known push on a known body, from MuJoCo's body Jacobian, 
 pushed wrench itself at the TCP), the thresholds' latch and recovery, and the brake's stop
 time. Over topics (lfd_sim lockstep + lfd_controller): a push below the thresholds is
 yielded to with the commanded stiffness, one above them stops the arm within 50 ms of
-simulated time, the event is published on ``reflex``, ``reflex/recover`` refuses while
-the push lasts and resumes after it.
+simulated time, the event is published on ``reflex``, lfd_controller holds (its stats count the reflex
+and its held ticks), ``reflex/recover`` refuses while the push lasts and resumes after
+it, and the controller resumes from the measured pose through its speed limit.
 """
 import math
-import os
 import threading
 
 import mujoco
@@ -98,13 +98,6 @@ def test_the_brake_stops_a_fast_arm_within_50_ms():
 
 
 # -- over topics ------------------------------------------------------------------------
-
-def _controller_holds_on_reflex():
-    src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                       'lfd_ros', 'nodes', 'controller.py')
-    with open(src) as f:
-        return "'reflex'" in f.read()
-
 
 class _ReflexListener:
     def __init__(self, node):
@@ -205,15 +198,27 @@ def test_push_below_is_yielded_to_and_above_stops_the_arm_and_recovers():
         res = call()
         assert res.success, res.message
         assert wait_until(lambda: listener.last().level == DiagnosticStatus.OK, 20.0)
+        t_ok = c.t_sim
         c.wait_sim(1.5)
+        t, pos, _ = c.poses_since(t_ok)
+        ok = np.diff(t) > 1e-4
+        v_rec = np.linalg.norm(np.diff(pos, axis=0), axis=1)[ok] / np.diff(t)[ok]
         p_end = c.current_pose()[0]
-        print(f'after recovery: {np.linalg.norm(p_end - p0) * 1e3:.2f} mm from the reference')
+        print(f'after recovery: peak TCP speed {v_rec.max():.3f} m/s, '
+              f'{np.linalg.norm(p_end - p0) * 1e3:.2f} mm from the reference')
         assert np.linalg.norm(p_end - p0) < 0.003       # the arm follows its controller again
-        if not _controller_holds_on_reflex():
-            pytest.skip('lfd_controller does not subscribe reflex yet (another part of '
-                        'issue 20): its hold-on-reflex is not checked here')
+        # the controller resumed from the measured pose: approached through its speed
+        # limit (0.3 m/s), no jump toward the reference it held during the reflex
+        assert v_rec.max() <= 0.5, v_rec.max()
+        # the controller held: it saw the one reflex and counted its held ticks (a stats
+        # message after the recovery: they come every 2 s of simulated time)
+        c.wait_sim(2.1)
         stats = c.stats or {}
-        assert stats.get('reflex', 0) > 0, stats
+        print(f"controller: reflexes {stats.get('reflexes')}, reflex_ticks "
+              f"{stats.get('reflex_ticks')}")
+        assert stats.get('reflexes') == 1, stats
+        # ~1 tick per ms from the event to the recovery (>= 0.6 s of simulated time)
+        assert stats.get('reflex_ticks', 0) >= 500, stats
     finally:
         print(rig.sim.log_text()[-1500:])
         rig.close()

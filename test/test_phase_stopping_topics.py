@@ -1,7 +1,8 @@
 """Phase stopping on the watering task over topics: lfd_sim (lockstep) + lfd_controller +
 lfd_playback with the model learned from the bundled demonstrations; a hand (lfd_sim's
 ``push/hold``: a 3000 N/m spring-damper on the TCP body) holds the can where it is for
-2 s of simulated time mid-motion. With ``phase_stop.alpha_err`` on, the reference stays
+2 s of simulated time mid-motion (at 0.25 tau, where the unheld reference goes on by
+~6 cm in those 2 s). With ``phase_stop.alpha_err`` on, the reference stays
 near the arm during the hold, the task resumes and ends where the unheld run ends; with
 it off, the reference runs ahead and the arm jumps after it at release (both printed).
 """
@@ -102,7 +103,7 @@ def _run(model_path, alpha_err, hold):
         tau = LfDModel.load(model_path).dmp.tau_
         out = {'t_start': t_start}
         if hold:
-            t_grab = t_start + 0.4 * tau
+            t_grab = t_start + 0.25 * tau     # the reference then moves ~6 cm in 2 s
             assert wait_until(lambda: rec.t >= t_grab, 300.0), 'simulated time stuck'
             msg = PointStamped()
             msg.header.frame_id = 'tcp'
@@ -126,10 +127,6 @@ def _ref_at(refs, t):
     return np.array([np.interp(t, refs[:, 0], refs[:, i]) for i in (1, 2, 3)]).T
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'not tuned yet (issue 20): at alpha_err 3e4 the reference-arm gap during the hold was '
-    '20.7 mm (target < 20 mm); at 1e5 the steady tracking error of the unheld run keeps '
-    'the phase slowed and the motion did not end within 600 s: needs an error deadband'))
 def test_a_held_can_pauses_the_task_and_it_resumes_without_a_jump(model_path):
     goal = LfDModel.load(model_path).dmp.goal_position_
     free = _run(model_path, ALPHA_ERR, hold=False)
@@ -143,19 +140,24 @@ def test_a_held_can_pauses_the_task_and_it_resumes_without_a_jump(model_path):
         gap = np.linalg.norm(poses[during, 1:] - _ref_at(refs, t[during]), axis=1)
         after = (t >= r['t_release']) & (t <= r['t_release'] + 1.5)
         v = np.linalg.norm(np.diff(poses[after, 1:], axis=0), axis=1) / np.diff(t[after])
-        rows[name] = dict(gap=gap.max(), speed=v.max(),
+        # how far the reference went on while the can was held (along its path)
+        travel = np.linalg.norm(_ref_at(refs, r['t_release']) - _ref_at(refs, r['t_grab']))
+        rows[name] = dict(gap=gap.max(), speed=v.max(), travel=travel,
                           final=np.linalg.norm(poses[-1, 1:] - goal),
                           held=r['stats'].get('held_time', 0.0))
     e_free = float(np.linalg.norm(free['poses'][-1, 1:] - goal))
     print(f"\nphase stopping, watering, the can held {HOLD:g} s mid-motion:\n"
           f"  alpha_err {ALPHA_ERR:g}, deadband {DEADBAND * 1e3:g} mm: reference-arm gap "
           f"during the hold max "
-          f"{rows['on']['gap'] * 1e3:.1f} mm, peak TCP speed after release "
+          f"{rows['on']['gap'] * 1e3:.1f} mm, reference moved {rows['on']['travel'] * 1e3:.1f} mm, "
+          f"peak TCP speed after release "
           f"{rows['on']['speed']:.3f} m/s, final error {rows['on']['final'] * 1e3:.2f} mm "
           f"(unheld {e_free * 1e3:.2f} mm, max tracking error "
-          f"{free['stats'].get('max_tracking_error', 0.0) * 1e3:.1f} mm), held "
+          f"{free['stats'].get('max_tracking_error', 0.0) * 1e3:.1f} mm, held "
+          f"{free['stats'].get('held_time', 0.0):.3f} s), held "
           f"{rows['on']['held']:.2f} s\n"
-          f"  alpha_err 0:   reference ran ahead by up to {rows['off']['gap'] * 1e3:.1f} mm, "
+          f"  alpha_err 0:   reference-arm gap during the hold max {rows['off']['gap'] * 1e3:.1f} mm, "
+          f"reference moved {rows['off']['travel'] * 1e3:.1f} mm, "
           f"peak TCP speed after release {rows['off']['speed']:.3f} m/s, final error "
           f"{rows['off']['final'] * 1e3:.2f} mm")
     assert 'held' in on['states'] and 'held' not in off['states']
@@ -163,4 +165,5 @@ def test_a_held_can_pauses_the_task_and_it_resumes_without_a_jump(model_path):
     assert abs(rows['on']['final'] - e_free) < 0.001
     assert rows['on']['held'] > 1.0
     # and it can fail: without phase stopping the reference runs away from the held arm
+    assert rows['off']['travel'] > 3.0 * rows['on']['travel']
     assert rows['off']['gap'] > 2.0 * rows['on']['gap']

@@ -90,7 +90,8 @@ model is loaded, so the controller can use the model's S; and the playback state
 Phase stopping (``phase_stop.alpha_err`` > 0; Ijspeert et al. 2013): the DMP's time
 advances at ``1 / (1 + alpha_err e^2)`` of the clock, ``e`` the tracking error of the
 latest ``franka/ee_pose`` to the setpoint stamped at or before it
-(:func:`lfd_ros.core.dmp.tracking_error`: ``e^2 = |dp|^2 + (rot_weight angle)^2``), so
+(:func:`lfd_ros.core.dmp.tracking_error`: ``e^2 = |dp|^2 + (rot_weight angle)^2``, less
+the deadband ``phase_stop.deadband``: ``max(0, e - deadband)``), so
 a person who holds the arm back pauses the reference and on release it goes on from
 there. The state is ``held`` while that rate is below ``phase_stop.held_below``; the
 motion ends when the DMP's time reaches ``tau + hold_after``; ``/lfd/playback/stats``
