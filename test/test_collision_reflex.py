@@ -173,6 +173,9 @@ def test_push_below_is_yielded_to_and_above_stops_the_arm_and_recovers():
         print(f'reflex: {ev.message}; {values}')
         assert values['trigger'] in ('tcp_wrench', 'joint_torque')
         t_ev = float(values['stamp'])
+        # the setpoints move on by 5 cm: while the reflex holds none is applied
+        target = p0 + np.array([0.05, 0.0, 0.0])
+        c.drive(constant(target, q0, stiffness=[k] * 3 + [30.0] * 3))
         c.wait_sim(0.4)                                 # the push goes on
         t, pos, _ = c.poses_since(t_ev)
         after = t >= t_ev + 0.05
@@ -205,11 +208,11 @@ def test_push_below_is_yielded_to_and_above_stops_the_arm_and_recovers():
         v_rec = np.linalg.norm(np.diff(pos, axis=0), axis=1)[ok] / np.diff(t)[ok]
         p_end = c.current_pose()[0]
         print(f'after recovery: peak TCP speed {v_rec.max():.3f} m/s, '
-              f'{np.linalg.norm(p_end - p0) * 1e3:.2f} mm from the reference')
-        assert np.linalg.norm(p_end - p0) < 0.003       # the arm follows its controller again
-        # the controller resumed from the measured pose: approached through its speed
-        # limit (0.3 m/s), no jump toward the reference it held during the reflex
-        assert v_rec.max() <= 0.5, v_rec.max()
+              f'{np.linalg.norm(p_end - target) * 1e3:.2f} mm from the new setpoint')
+        assert np.linalg.norm(p_end - target) < 0.003   # the arm follows its controller again
+        # the controller resumed from the measured pose: the 5 cm it missed are approached
+        # through its speed limit (0.3 m/s), no jump
+        assert 0.05 < v_rec.max() <= 0.5, v_rec.max()
         # the controller held: it saw the one reflex and counted its held ticks (a stats
         # message after the recovery: they come every 2 s of simulated time)
         c.wait_sim(2.1)

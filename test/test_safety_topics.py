@@ -54,11 +54,29 @@ class Recorder:
             np.maximum(self.tau_max, np.abs(t), out=self.tau_max)
 
 
+class ReflexEvents:
+    """The ERROR statuses (reflex events) lfd_sim publishes on ``reflex`` (latched)."""
+
+    def __init__(self, node):
+        self.errors = []
+        self.n = 0                  # every status (lfd_sim publishes OK at its start)
+        node.create_subscription(DiagnosticStatus, 'reflex', self._on, qos.LATCHED)
+
+    def _on(self, msg):
+        self.n += 1
+        if msg.level == DiagnosticStatus.ERROR:
+            self.errors.append(msg.message)
+
+
 def _jump_run(limits):
-    rig = Rig('empty', controller_params={'limits.enabled': limits})
+    # the arm's collision reflex on (libfranka's default thresholds): the limits must keep
+    # the jump below it; whether the run without them trips it is reported
+    rig = Rig('empty', controller_params={'limits.enabled': limits},
+              sim_params={'collision_reflex': True})
     try:
         c = rig.client
         rec = Recorder(c.node)
+        reflex = ReflexEvents(c.node)
         p0, q0 = c.current_pose()
         c.drive(constant(p0, q0, stiffness=[600.0] * 3 + [30.0] * 3))
         c.wait_sim(0.3)
@@ -84,7 +102,9 @@ def _jump_run(limits):
                'torque_fraction': rec.tau_max / TORQUE_LIMITS,
                'final_error': float(np.linalg.norm(pos[-1] - target)),
                'final_angle': float(Q.rotation_angle(quat[-1], qt)),
-               'nonfinite': rec.nonfinite, 'stats': stats, 'cmd_ok': c.cmd_ok}
+               'nonfinite': rec.nonfinite, 'stats': stats, 'cmd_ok': c.cmd_ok,
+               'reflex_events': list(reflex.errors), 'reflex_statuses': reflex.n,
+               'sim_reflex_events': (c.sim_stats or {}).get('reflex_events')}
         return res
     finally:
         rig.close()
@@ -112,6 +132,14 @@ def test_setpoint_jumps_with_and_without_the_limits():
     for key in ('clamped_wrench', 'clamped_stiffness', 'speed_limited_ticks',
                 'clipped_pose_ticks', 'joint_limit_ticks', 'saturated_ticks'):
         print(f'{key:44s} {on["stats"].get(key, 0):12d} {off["stats"].get(key, 0):12d}')
+    for name, r in (('on', on), ('off', off)):
+        print(f'limits {name}: collision reflex events {len(r["reflex_events"])} '
+              f'(sim/stats reflex_events {r["sim_reflex_events"]}) '
+              f'{r["reflex_events"][:1]}')
+    # the reflex was armed and listened to (its OK status arrived), and never triggered
+    assert on['reflex_statuses'] > 0, 'no status on reflex: is the reflex on?'
+    assert on['reflex_events'] == [], on['reflex_events']
+    assert on['sim_reflex_events'] in (None, 0), on['sim_reflex_events']   # (if yet out)
     assert on['peak_tcp_speed'] <= 0.5
     assert np.all(on['joint_fraction'] <= 0.8), on['joint_fraction']
     assert np.all(on['torque_fraction'] <= 1.0 + 1e-9) and on['nonfinite'] == 0
