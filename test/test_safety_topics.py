@@ -104,6 +104,9 @@ def _jump_run(limits):
                'final_angle': float(Q.rotation_angle(quat[-1], qt)),
                'nonfinite': rec.nonfinite, 'stats': stats, 'cmd_ok': c.cmd_ok,
                'reflex_events': list(reflex.errors), 'reflex_statuses': reflex.n,
+               # (a loaded machine can starve the test's setpoint client: the watchdog
+               # then holds the measured pose; logged, throttled)
+               'watchdog_warnings': rig.ctl.log_text().count('watchdog: setpoints stale'),
                'sim_reflex_events': (c.sim_stats or {}).get('reflex_events')}
         return res
     finally:
@@ -130,8 +133,11 @@ def test_setpoint_jumps_with_and_without_the_limits():
     print(f'{"peak torque / limit [%]":44s} {100 * on["torque_fraction"].max():12.1f} '
           f'{100 * off["torque_fraction"].max():12.1f}')
     for key in ('clamped_wrench', 'clamped_stiffness', 'speed_limited_ticks',
-                'clipped_pose_ticks', 'joint_limit_ticks', 'saturated_ticks'):
+                'clipped_pose_ticks', 'joint_limit_ticks', 'saturated_ticks',
+                'refused_setpoints', 'commander_refusals', 'reflexes'):
         print(f'{key:44s} {on["stats"].get(key, 0):12d} {off["stats"].get(key, 0):12d}')
+    print(f'{"watchdog warnings (controller log)":44s} {on["watchdog_warnings"]:12d} '
+          f'{off["watchdog_warnings"]:12d}')
     for name, r in (('on', on), ('off', off)):
         print(f'limits {name}: collision reflex events {len(r["reflex_events"])} '
               f'(sim/stats reflex_events {r["sim_reflex_events"]}) '
