@@ -90,7 +90,8 @@ model is loaded, so the controller can use the model's S; and the playback state
 Phase stopping (``phase_stop.alpha_err`` > 0; Ijspeert et al. 2013): the DMP's time
 advances at ``1 / (1 + alpha_err e^2)`` of the clock, ``e`` the tracking error of the
 latest ``franka/ee_pose`` to the setpoint stamped at or before it
-(:func:`lfd_ros.core.dmp.tracking_error`: ``e^2 = |dp|^2 + (rot_weight angle)^2``), so
+(:func:`lfd_ros.core.dmp.tracking_error`: ``e^2 = |dp|^2 + (rot_weight angle)^2``, less
+the deadband ``phase_stop.deadband``: ``max(0, e - deadband)``), so
 a person who holds the arm back pauses the reference and on release it goes on from
 there. The state is ``held`` while that rate is below ``phase_stop.held_below``; the
 motion ends when the DMP's time reaches ``tau + hold_after``; ``/lfd/playback/stats``
@@ -177,6 +178,9 @@ PARAMS = {
     'phase_stop.rot_weight': ParamSpec(0.1, 'phase stopping: weight of the orientation '
                                        'error in e, e^2 = |dp|^2 + (rot_weight angle)^2 '
                                        '[m/rad]', 0.0, 10.0),
+    'phase_stop.deadband': ParamSpec(0.005, 'phase stopping: error deadband [m], the '
+                                     'steady tracking error of normal reproduction: e is '
+                                     'replaced by max(0, e - deadband)', 0.0, 1.0),
     'phase_stop.held_below': ParamSpec(0.5, 'phase stopping: state "held" while the '
                                        "DMP's time rate is below this [-]", 0.0, 1.0),
     'frame_id': ParamSpec('base', 'frame of the setpoints and of accepted goals (the base '
@@ -541,7 +545,8 @@ class Playback(Node):
                 ref = item
             err = tracking_error(self._current[0], self._current[1], ref[1], ref[2],
                                  p['phase_stop.rot_weight'])
-        out, factor = run.stepper.step_held(run.dt, run.alpha_err, err)
+        out, factor = run.stepper.step_held(run.dt, run.alpha_err, err,
+                                            p['phase_stop.deadband'])
         run.max_error = max(run.max_error, err)
         held = factor < p['phase_stop.held_below']
         if held:
