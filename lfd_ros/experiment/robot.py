@@ -49,6 +49,8 @@ class RobotExperiment:
     # ------------------------------------------------------------------ helpers
     def _controller_files(self, variant, lockstep=True):
         files = [os.path.join(config_dir(), 'controller.yaml')]
+        if self.spec.controller_params:             # the task's own overrides
+            files.append(os.path.join(config_dir(), self.spec.controller_params))
         if self.spec.variant_mode(variant)[1]:      # force feedback: the task's tuning
             files.append(os.path.join(config_dir(), self.spec.feedback_params))
         if lockstep:                  # a tick waits for the playback's setpoint, the F/T

@@ -54,7 +54,7 @@ _WATERING_NOTES = (
 register_task(Task(
     'watering', scene='watering', selection=(0, 0, 0, 0, 0, 0),
     plan=_PLANS + 'WateringTask', quick_plan={'duration': 4.0, 'pause_max': 0.4},
-    variants=('K_var', 'K_min', 'K_max'),
+    variants=('K_var', 'K_min', 'K_max'), controller_params='controller_watering.yaml',
     generalisation=Generalisation(start_offset=(0.05, 0.0, 0.0),
                                   start_rotation=(0.0, math.pi / 66, 0.0),
                                   goal_offset=(0.0, 0.0, 0.15),

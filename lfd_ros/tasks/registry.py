@@ -311,6 +311,9 @@ class Task:
         force feedback, i.e. ``feedback_params`` layered over config/controller.yaml.
     main_variant : str or None. Ours (the realtime check's); None: the first variant.
     feedback_params : str or None. Params file in config/ for the ``_fb`` variants.
+    controller_params : str or None. Params file in config/ layered over
+        config/controller.yaml for every reproduction of the task (e.g. safety limits
+        that its demonstrations' speed needs).
     generalisation : Generalisation or None.
     report : Report or None.
     experiment : callable, ``'module:function'`` or None. ``experiment(out_dir,
@@ -334,6 +337,7 @@ class Task:
     variants: tuple = ()
     main_variant: str = None
     feedback_params: str = None
+    controller_params: str = None
     generalisation: Generalisation = None
     report: Report = None
     experiment: object = None
