@@ -68,6 +68,9 @@ def test_playback_drives_the_controller_in_a_namespace(model_path):
             ('/franka/ee_pose', PoseStamped, qos.STATE),
             ('/joint_states', JointState, qos.STATE),
             ('/franka/effort_command', Float64MultiArray, qos.COMMAND))}
+        # this test's best-effort pose reader matched before the motion starts (else the
+        # poses of the motion's first second can be lost to discovery, not to the machine)
+        assert wait_until(lambda: len(measured) > 0, 60.0), 'no franka/ee_pose reached the test'
         # the fresh nodes: clock, pose and subscribers first
         resp = h.start_playback(ARM, timeout=60.0, wait_for=None)
         assert resp.success, resp.message + '\n' + playback.log_text()[-2000:]
