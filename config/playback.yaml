@@ -30,6 +30,10 @@ playback:
     # lfd/desired_pose (0 = no check; an orchestrator that has just started the
     # controller sets how many it expects)
     min_subscribers: 0
+    # with min_subscribers: the count must have held for this long [s, wall time]
+    # before a start (this side sees a reader before that reader has matched this
+    # writer, and a volatile reader loses what comes in between)
+    match_settle: 0.5
     # time [s] after tau during which the DMP keeps converging to the goal and
     # setpoints keep coming; then state "done"
     hold_after: 2.0

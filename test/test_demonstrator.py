@@ -474,6 +474,10 @@ def test_two_sessions_from_one_seed_give_identical_bags(tmp_path):
     assert len(common) > 300        # (on a loaded 2-core machine half may be dropped)
     differ = [k for k in common if a[k] != b[k]]
     assert not differ, f'{len(differ)} of {len(common)} states differ, first at {differ[0]}'
-    # and the arm did move and press (not a trivially identical rest)
-    x = np.array([a[k] for k in common])
-    assert np.ptp(x[:, 1]) > 0.02 and x[:, 7].mean() > 1.0
+    # and the arm did move and press (not a trivially identical rest); over each bag's
+    # own states: a recorder starved under load loses bursts, so the common ones can
+    # cluster in the slow phases
+    for r in runs:
+        x = np.array([r[k] for k in sorted(r)])
+        assert np.ptp(x[:, 1]) > 0.02 and x[:, 7].mean() > 1.0, (
+            np.ptp(x[:, 1]), x[:, 7].mean(), len(r), len(common))

@@ -114,7 +114,10 @@ def test_interrupt_leaves_no_orphans(tmp_path):
     proc = subprocess.Popen([sys.executable, '-c',
                              'from lfd_ros.cli.experiment import main; main()',
                              'drawing', '--quick', '--out', str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            # SIGINT as a terminal delivers it: a shell's background job
+                            # inherits it ignored, and Python then keeps it ignored
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     log_dir = tmp_path / 'drawing' / 'logs'
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(_alive_pids(str(log_dir))) < 2:

@@ -163,6 +163,10 @@ PARAMS = {
                                  'are matched to lfd/desired_pose (0 = no check; an '
                                  'orchestrator that has just started the controller sets '
                                  'how many it expects)', 0, 1000),
+    'match_settle': ParamSpec(0.5, 'with min_subscribers: the count must have held for '
+                              'this long [s, wall time] before a start (this side sees a '
+                              'reader before that reader has matched this writer, and a '
+                              'volatile reader loses what comes in between)', 0.0, 60.0),
     'hold_after': ParamSpec(2.0, 'time [s] after tau during which the DMP keeps converging '
                             'to the goal and setpoints keep coming; then state "done"',
                             0.0, 3600.0),
@@ -290,6 +294,7 @@ class Playback(Node):
         self._msg_pose, self._msg_wrench = PoseStamped(), WrenchStamped()
         self._msg_k = Float64MultiArray()
         self._current = None        # (position, quaternion, monotonic receive time)
+        self._matched_since = None  # monotonic time min_subscribers was first seen matched
         self._n_bad_pose = 0
         self._run = None            # _Run of the motion in progress
         self._timer = None
@@ -420,11 +425,17 @@ class Playback(Node):
                              'simulation running and publishing /clock?)')
         matched = self._pub_pose.get_subscription_count()
         if matched < p['min_subscribers']:
+            self._matched_since = None
+        elif self._matched_since is None:
+            self._matched_since = time.monotonic()
+        if matched < p['min_subscribers'] or \
+                time.monotonic() - self._matched_since < p['match_settle']:
             # setpoints are volatile: a controller still being discovered would miss the
             # start of the motion
             raise ValueError(f'only {matched} subscriber(s) matched on '
                              f'{self._pub_pose.topic_name} '
-                             f'(min_subscribers {p["min_subscribers"]}): is the controller '
+                             f'(min_subscribers {p["min_subscribers"]}, held for '
+                             f'match_settle {p["match_settle"]:g} s): is the controller '
                              'running and discovered yet?')
         path = os.path.expanduser(p['model_path'])
         model = LfDModel.load(path)
