@@ -78,7 +78,6 @@ from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -292,14 +291,18 @@ class Recorder(Node):
         self._rx_start_ns = 0       # system time of start: messages received before are not
         self._stopping = None       # (system time ns, reason, monotonic s, Future) on stop
         # Raw subscriptions: the CDR bytes go to the bag as they are, then get decoded.
-        self.create_subscription(PoseStamped, self.p['pose_topic'], self._on_pose,
-                                 qos.RECORD, raw=True)
-        self.create_subscription(WrenchStamped, self.p['wrench_topic'], self._on_wrench,
-                                 qos.RECORD, raw=True)
+        # The EventsExecutor cannot pass the message info (it fails with a SystemError for
+        # callbacks that take it): its callbacks stamp reception at processing time; the
+        # drain on stop takes the queued messages with their DDS reception time.
+        self._subs = (
+            (self.create_subscription(PoseStamped, self.p['pose_topic'],
+                                      lambda data: self._on_pose(data, None),
+                                      qos.RECORD, raw=True), self._on_pose),
+            (self.create_subscription(WrenchStamped, self.p['wrench_topic'],
+                                      lambda data: self._on_wrench(data, None),
+                                      qos.RECORD, raw=True), self._on_wrench))
         self.create_service(Trigger, '~/start', self._on_start)
-        # stop awaits the drain of the queue: reentrant, so the subscriptions run meanwhile
-        self.create_service(Trigger, '~/stop', self._on_stop,
-                            callback_group=ReentrantCallbackGroup())
+        self.create_service(Trigger, '~/stop', self._on_stop)
         self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._warm_up()
         self.get_logger().info(
@@ -328,7 +331,8 @@ class Recorder(Node):
         """Was this message received (by DDS, system clock) while recording?
 
         Messages still queued from before ``start`` are not recorded; the first one
-        received after a stop request ends the drain (see :meth:`begin_stop`).
+        received after a stop request ends the drain (see :meth:`begin_stop`). ``info``
+        None (the executor's path): the processing time stands for the reception time.
         """
         if self._writer is None:
             return False
@@ -424,14 +428,41 @@ class Recorder(Node):
         response.message = f'recording to {path} at {self._sampler.rate:g} Hz'
         return response
 
-    async def _on_stop(self, request, response):
+    def _on_stop(self, request, response):
         if not self.recording or self._stopping is not None:
             response.success = False
             response.message = 'not recording' if not self.recording else 'already stopping'
             return response
-        response.message = await self.begin_stop('stopped by service')
+        response.message = self.begin_stop('stopped by service').result()
         response.success = True
         return response
+
+    def _drain(self, fut):
+        """Take the queued messages here, on the stop's call, until ``fut`` (the stop) is
+        done: at the first message received after the stop request, or after
+        ``stop_drain_timeout`` s.
+
+        A coroutine service that awaits the drain needs rclpy's Python executor, whose
+        wait set costs about five times the CPU per 1 kHz message of the EventsExecutor
+        (docs/performance.md); the EventsExecutor runs no coroutines, so the stop takes
+        the subscriptions' messages itself, as an executor does, with their reception
+        time (the executor then finds nothing left for their events)."""
+        deadline = time.monotonic() + self.p['stop_drain_timeout']
+        while not fut.done():
+            took = False
+            for sub, callback in self._subs:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is not None:
+                    took = True
+                    callback(*taken)
+                    if fut.done():
+                        return
+            if not took:
+                if time.monotonic() > deadline:
+                    self._complete_stop()
+                    return
+                time.sleep(2e-4)      # DDS's threads fill the queues meanwhile
 
     def begin_stop(self, reason):
         """Stop now: messages received before this instant still get recorded.
@@ -451,6 +482,8 @@ class Recorder(Node):
         self._stopping = (time.time_ns(), reason, time.monotonic(), fut)
         if self.p['stop_drain_timeout'] <= 0.0:
             self._complete_stop()
+        else:
+            self._drain(fut)
         return fut
 
     def _complete_stop(self):
@@ -554,8 +587,8 @@ def main(args=None):
     """Spin the recorder (:func:`lfd_ros.ros.node.run_node`): SIGINT/SIGTERM call
     :meth:`Recorder.begin_stop`, and the node spins on until the bag is closed (at most
     ``stop_drain_timeout`` s); a second signal closes it at once (:meth:`Recorder.on_exit`).
-    SingleThreadedExecutor: the ``stop`` service is a coroutine awaiting the drain."""
-    run_node(Recorder, args, name=NODE, executor='single')
+    EventsExecutor (the ``stop`` service drains the queues itself, :meth:`Recorder._drain`)."""
+    run_node(Recorder, args, name=NODE)
 
 
 if __name__ == '__main__':

@@ -29,8 +29,8 @@ first already) puts the default handlers back, so a further signal ends a node w
 callback hangs at once.
 
 Executors: ``'events'`` (rclpy's EventsExecutor, the default: the 1 kHz nodes and those
-that take 1 kHz streams), ``'single'`` (SingleThreadedExecutor: coroutine callbacks,
-lfd_recorder's awaiting ``stop`` service) or ``'multi'`` (MultiThreadedExecutor: long
+that take 1 kHz streams), ``'single'`` (SingleThreadedExecutor: coroutine callbacks;
+none of the nodes needs them now) or ``'multi'`` (MultiThreadedExecutor: long
 callbacks in reentrant groups, lfd_learner).
 """
 import signal
