@@ -47,6 +47,7 @@ CONFIG_FILES = {
     'playback.yaml': 'lfd_ros.nodes.playback',
     'controller.yaml': 'lfd_ros.nodes.controller',
     'robot_adapter.yaml': 'lfd_ros.nodes.robot_adapter',
+    'teleop.yaml': 'lfd_ros.nodes.teleop',
 }
 
 
