@@ -43,3 +43,11 @@ recorder:
     # on stop / SIGINT / SIGTERM, wall time [s] to wait for queued poses stamped
     # before the stop
     stop_drain_timeout: 0.5
+    # above 0: after start the recording begins only once the TCP has moved this far
+    # from where it was (ILoSA: 5 mm) [m]; 0 = at start
+    start_distance: 0.0
+    # above 0: the recording ends by itself once the TCP has stayed within
+    # still_radius this long after it began [s, pose stamps]; 0 = only on stop
+    stop_when_still: 0.0
+    # the ball the TCP stays in to count as still [m]
+    still_radius: 0.002

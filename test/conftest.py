@@ -35,7 +35,8 @@ PROCESS_TESTS = {
                       'test_overruns_are_counted_and_warned_about_once_per_stats_period'},
     'test_recorder': {'test_signal_mid_recording_leaves_complete_bag',
                       'test_stop_service_indices_and_malformed_input',
-                      'test_publisher_dies_mid_demo'},
+                      'test_publisher_dies_mid_demo',
+                      'test_demo_session_begins_on_motion_ends_when_still_and_is_discarded'},
     'test_tasks': {'test_a_plugin_task_is_demonstrated_and_learned_by_the_nodes'},
 }
 

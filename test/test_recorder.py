@@ -415,3 +415,61 @@ def test_publisher_dies_mid_demo(tmp_path, ros):
     assert missed >= round((first - last) * RATE) - 2 >= (t_back - t_death) * RATE - 5, \
         (missed, first - last, t_back - t_death)
     assert 'messages again' in log
+
+
+def test_demo_session_begins_on_motion_ends_when_still_and_is_discarded(tmp_path, ros):
+    """ILoSA-style session: armed at start, recording from 5 mm of motion on, ended by
+    0.5 s of stillness; recorder/state follows; recorder/discard removes the bag."""
+    import json
+    from std_msgs.msg import String
+    from lfd_ros.ros import qos
+    group, h, sims = ros
+    motion = {'t': None}          # FakeSim time [s, relative] the motion starts; None: rest
+    v = 0.05                      # [m/s] along x, for 1 s
+
+    def pose_fn(t):
+        p, q = linear_pose(0.0)
+        s = 0.0 if motion['t'] is None else min(max(t - motion['t'], 0.0), 1.0)
+        return p + np.array([v * s, 0.0, 0.0]), q
+    sim = FakeSim(h, pose_fn=pose_fn).start()
+    sims.append(sim)
+    states = h.collect(String, '/recorder/state', qos.LATCHED)
+    _start_recorder(group, tmp_path, start_distance=0.005, stop_when_still=0.5,
+                    still_radius=0.002)
+    assert wait_until(lambda: states, 30.0)
+    assert json.loads(states[-1][1].data)['state'] == 'idle'
+    assert h.call('/recorder/start').success
+    assert wait_until(lambda: json.loads(states[-1][1].data)['state'] == 'armed', 10.0)
+    refused = h.call('/recorder/discard')
+    assert not refused.success and 'stop first' in refused.message
+    time.sleep(0.3)
+    motion['t'] = sim.now - sim.t0 + 0.2
+    assert wait_until(lambda: json.loads(states[-1][1].data)['state'] == 'idle', 30.0), \
+        [m.data for _, m in states]
+    seen = [json.loads(m.data)['state'] for _, m in states]
+    assert seen[-3:] == ['armed', 'recording', 'idle']
+    last = json.loads(states[-1][1].data)
+    bag = str(tmp_path / 'watering' / 'demo_000')
+    assert last['kept'] == 1 and last['last_bag'] == bag
+    msgs, custom = _read_bag(bag)
+    assert custom['stop_reason'] == 'still for 0.5 s'
+    stamps = np.array([_stamp_ns(m) for _, m in msgs['/franka/ee_pose']]) / NS
+    x = np.array([m.pose.position.x for _, m in msgs['/franka/ee_pose']])
+    np.testing.assert_allclose(x, [pose_fn(t - sim.t0)[0][0] for t in stamps], atol=1e-12)
+    t_move = motion['t'] + sim.t0
+    # begins at the first grid sample once the TCP is 5 mm away: 0.1 s into the motion
+    x0 = linear_pose(0.0)[0][0]
+    assert x[0] - x0 > 0.005 and stamps[0] - t_move == pytest.approx(0.1, abs=0.011)
+    # ends 0.5 s after the TCP last left a 2 mm ball: within the last 40 ms of the 1 s
+    # motion (+ the 10 ms sample grid)
+    t_still = stamps[-1] - 0.5
+    assert t_move + 1.0 - 0.002 / v - 0.011 <= t_still <= t_move + 1.0 + 0.011, \
+        (t_still, t_move + 1.0)
+    # discard: the bag goes, the state says so; a second discard has nothing left
+    resp = h.call('/recorder/discard')
+    assert resp.success and bag in resp.message, resp.message
+    assert not os.path.exists(bag)
+    assert wait_until(lambda: json.loads(states[-1][1].data)['kept'] == 0, 10.0)
+    assert json.loads(states[-1][1].data)['discarded'] == 1
+    again = h.call('/recorder/discard')
+    assert not again.success and 'nothing to discard' in again.message

@@ -62,6 +62,15 @@ quaternion are dropped (counted, warned at most once a second), never paired. Wi
 valid pose or wrench for ``stale_timeout`` seconds of wall time the node warns that the
 publisher seems gone.
 
+Demo sessions (a person at the arm, ILoSA-style): with ``start_distance`` > 0 a started
+recording is *armed* and begins only once the TCP has moved that far from where it was;
+with ``stop_when_still`` > 0 it ends by itself once the TCP has stayed within
+``still_radius`` that long (:class:`lfd_ros.core.session.MotionGate`, on the pose
+stamps). ``recorder/discard`` (Trigger) removes the last bag this node closed (refused
+while recording). ``recorder/state`` (std_msgs/String, latched JSON): ``state``
+(``idle``, ``armed``, ``recording``), ``task``, ``kept`` (bags in
+``<demo_dir>/<task>``), ``last_bag``, ``discarded``; published at every change.
+
 Stopping: ``recorder/stop``, SIGINT (Ctrl-C) or SIGTERM all end the recording at the
 instant they arrive and close the bag (metadata.yaml written, so it is readable).
 Messages received before that instant but still queued are processed first (at most
@@ -70,9 +79,11 @@ demonstration off; ``stop`` answers once the bag is closed. A second signal clos
 at once; any other exit closes it too (:func:`main`).
 """
 import datetime
+import json
 import math
 import os
 import re
+import shutil
 import time
 from collections import deque
 
@@ -81,10 +92,12 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
 from lfd_ros.core.pairing import pair_wrenches
+from lfd_ros.core.session import MotionGate
 from lfd_ros.io.bags import POSE_TYPE, WRENCH_TYPE, DemoBagError, DemoBagWriter
 from lfd_ros.ros.cdr import read_pose_stamped, read_wrench_stamped
 from lfd_ros.ros.conversions import pose_from_values, wrench_from_values
@@ -129,6 +142,14 @@ PARAMS = {
                                'warning that its publisher is gone', 0.01, 3600.0),
     'stop_drain_timeout': ParamSpec(0.5, 'on stop / SIGINT / SIGTERM, wall time [s] to wait '
                                     'for queued poses stamped before the stop', 0.0, 10.0),
+    'start_distance': ParamSpec(0.0, 'above 0: after start the recording begins only once '
+                                'the TCP has moved this far from where it was (ILoSA: 5 mm) '
+                                '[m]; 0 = at start', 0.0, 1.0),
+    'stop_when_still': ParamSpec(0.0, 'above 0: the recording ends by itself once the TCP '
+                                 'has stayed within still_radius this long after it began '
+                                 '[s, pose stamps]; 0 = only on stop', 0.0, 3600.0),
+    'still_radius': ParamSpec(0.002, 'the ball the TCP stays in to count as still [m]',
+                              0.0, 1.0),
 }
 
 
@@ -303,6 +324,12 @@ class Recorder(Node):
                                       qos.RECORD, raw=True), self._on_wrench))
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
+        self.create_service(Trigger, '~/discard', self._on_discard)
+        self._gate = None           # MotionGate of the recording in progress
+        self._last_bag = None       # the bag this node closed last (what discard removes)
+        self._n_discarded = 0
+        self._pub_state = self.create_publisher(String, '~/state', qos.LATCHED)
+        self._publish_state()
         self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._warm_up()
         self.get_logger().info(
@@ -347,25 +374,44 @@ class Recorder(Node):
 
     def _on_pose(self, data, info):
         recording = self._in_recording(info)
-        if recording and self.p['record_raw']:
-            self._writer.write_raw(self._raw_topic(self._pose_topic), data,
-                                   self.get_clock().now().nanoseconds)
         try:    # by hand, not deserialize_message: the 1 kHz stream's cost (docs/performance.md)
             sec, nsec, frame_id, values = read_pose_stamped(data)
             pos, quat = pose_from_values(values)
         except (ValueError, TypeError) as exc:
+            if recording and self._gate.moving and self.p['record_raw']:
+                self._write_raw(self._pose_topic, data)
             self._invalid(self._pose, exc, recording)
             return
         self._pose.frame_id = frame_id
         self._fresh(self._pose)
-        if recording:
-            self._write(self._sampler.add_pose(sec * 1_000_000_000 + nsec, pos, quat))
+        if not recording:
+            return
+        t_ns = sec * 1_000_000_000 + nsec
+        event = self._gate.update(t_ns / _NS, pos)
+        if not self._gate.moving:                   # armed: waiting for the motion
+            return
+        if self.p['record_raw']:
+            self._write_raw(self._pose_topic, data)
+        self._write(self._sampler.add_pose(t_ns, pos, quat))
+        if event == 'moved' and self.p['start_distance'] > 0.0:
+            self.get_logger().info(f"the TCP moved {self.p['start_distance'] * 1e3:g} mm: "
+                                   f'recording into {self._writer.path}')
+            self._publish_state()
+        elif event == 'still':
+            reason = f"still for {self.p['stop_when_still']:g} s"
+            if self._stopping is not None:          # a stop is draining: it ends now
+                self._stopping = (*self._stopping[:1], reason, *self._stopping[2:])
+                self._complete_stop()
+            else:
+                self.finish_recording(reason)
+
+    def _write_raw(self, topic, data):
+        self._writer.write_raw(self._raw_topic(topic), data, self.get_clock().now().nanoseconds)
 
     def _on_wrench(self, data, info):
-        recording = self._in_recording(info)
+        recording = self._in_recording(info) and self._gate.moving
         if recording and self.p['record_raw']:
-            self._writer.write_raw(self._raw_topic(self._wrench_topic), data,
-                                   self.get_clock().now().nanoseconds)
+            self._write_raw(self._wrench_topic, data)
         try:
             sec, nsec, frame_id, values = read_wrench_stamped(data)
             wrench = wrench_from_values(values)
@@ -494,7 +540,8 @@ class Recorder(Node):
         """Open the next ``demo_NNN`` bag; returns its path."""
         self.p.update({k: self.get_parameter(k).value for k in
                        ('demo_dir', 'task', 'rate', 'storage', 'record_raw', 'raw_prefix',
-                        'max_pair_age', 'stale_timeout', 'wrench_pairing')})
+                        'max_pair_age', 'stale_timeout', 'wrench_pairing', 'start_distance',
+                        'stop_when_still', 'still_radius')})
         task = self.p['task'].strip()
         if not task or os.sep in task or task in ('.', '..'):
             raise ValueError(f'task {task!r}: expected a plain name')
@@ -536,9 +583,14 @@ class Recorder(Node):
         for s in (self._pose, self._wrench):  # a publisher dead before start: warn at once
             s.warned = False
             s.n_invalid = 0
+        self._gate = MotionGate(self.p['start_distance'], self.p['still_radius'],
+                                self.p['stop_when_still'])
         self._writer = writer
         self._rx_start_ns = time.time_ns()
-        self.get_logger().info(f'recording to {path} at {rate:g} Hz')
+        self.get_logger().info(f'recording to {path} at {rate:g} Hz' + (
+            f", from when the TCP has moved {self.p['start_distance'] * 1e3:g} mm"
+            if self.p['start_distance'] > 0.0 else ''))
+        self._publish_state()
         return path
 
     def finish_recording(self, reason):
@@ -563,6 +615,7 @@ class Recorder(Node):
         for k, v in counts.items():
             writer.set_custom_data(k, v)
         writer.close()
+        self._last_bag = writer.path
         summary = (f'{writer.path}: {smp.n_samples} samples over {dur:.3f} s, '
                    f'{smp.gaps} gap(s) ({smp.missed} missed samples), '
                    f'{smp.rejected} rejected pairs, dropped malformed messages: '
@@ -572,7 +625,56 @@ class Recorder(Node):
             self.get_logger().warning('closed ' + summary)
         else:
             self.get_logger().info('closed ' + summary)
+        self._publish_state()
         return summary
+
+    # ------------------------------------------------------------------ demo sessions
+    def _task_dir(self):
+        return os.path.join(os.path.expanduser(self.p['demo_dir']), self.p['task'].strip())
+
+    def kept(self):
+        """The demonstrations in ``<demo_dir>/<task>`` (bags: directories with a
+        metadata.yaml), sorted."""
+        d = self._task_dir()
+        if not os.path.isdir(d):
+            return []
+        return sorted(e for e in os.listdir(d) if os.path.isfile(
+            os.path.join(d, e, 'metadata.yaml')))
+
+    def _publish_state(self):
+        state = 'idle'
+        if self.recording:
+            state = 'recording' if self._gate.moving else 'armed'
+        try:
+            kept = len(self.kept())
+        except OSError:
+            kept = -1
+        self._pub_state.publish(String(data=json.dumps({
+            'state': state, 'task': self.p['task'], 'kept': kept,
+            'last_bag': self._last_bag or '', 'discarded': self._n_discarded})))
+
+    def _on_discard(self, request, response):
+        response.success = False
+        if self.recording:
+            response.message = f'recording to {self._writer.path}: stop first'
+            return response
+        path = self._last_bag
+        if not path or not os.path.isdir(path):
+            response.message = 'nothing to discard (no demonstration recorded since start, ' \
+                'or it is gone already)'
+            return response
+        try:
+            shutil.rmtree(path)
+        except OSError as exc:
+            response.message = f'cannot remove {path}: {exc}'
+            return response
+        self._last_bag = None
+        self._n_discarded += 1
+        response.success = True
+        response.message = f'discarded {path}; {len(self.kept())} kept in {self._task_dir()}'
+        self.get_logger().info(response.message)
+        self._publish_state()
+        return response
 
     def on_exit(self):
         """At shutdown (lfd_ros.ros.node): close a bag still open."""
