@@ -60,6 +60,7 @@ setup(
             'lfd_learner = lfd_ros.nodes.learner:main',
             'lfd_playback = lfd_ros.nodes.playback:main',
             'lfd_teleop = lfd_ros.nodes.teleop:main',
+            'lfd_teleop_keyboard = lfd_ros.nodes.teleop_keyboard:main',
             'lfd_controller = lfd_ros.nodes.controller:main',
             'lfd_robot_adapter = lfd_ros.nodes.robot_adapter:main',
             'lfd-ft-calibrate = lfd_ros.cli.ft_calibrate:main',

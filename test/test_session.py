@@ -28,6 +28,7 @@ def test_begins_after_5_mm_and_ends_after_a_still_second():
 def test_zero_thresholds_begin_at_once_and_never_end():
     t, pos = _path()
     gate = MotionGate()
+    assert gate.moving
     events = [e for tk, p in zip(t, pos) if (e := gate.update(tk, p))]
-    assert events == ['moved']
+    assert events == []
     assert gate.update(10.0, pos[-1]) is None

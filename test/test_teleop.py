@@ -103,3 +103,25 @@ def test_after_the_deadman_the_next_twist_grips_at_the_measured_pose():
     engaged, p, q, _ = hand.step(1.5, p_new, Q0)
     assert engaged
     np.testing.assert_array_equal(p, p_new)           # not the old target
+
+
+def test_keyboard_twist_holds_a_key_until_its_repeats_stop():
+    from lfd_ros.core.teleop import ACTION_KEYS, MOTION_KEYS, KeyboardTwist
+    kb = KeyboardTwist(linear=0.05, angular=0.3, hold=0.6)
+    assert kb.twist(0.0) is None
+    assert kb.press(0.0, 'a') == 'move'
+    np.testing.assert_array_equal(kb.twist(0.5), [0, 0.05, 0, 0, 0, 0])     # +y
+    assert kb.twist(0.61) is None                                           # released
+    kb.press(1.0, 'o')
+    np.testing.assert_array_equal(kb.twist(1.1), [0, 0, 0, 0, 0, -0.3])     # -yaw
+    assert kb.press(1.2, '+') == 'faster' and kb.scale == 1.25
+    np.testing.assert_allclose(kb.twist(1.3), [0, 0, 0, 0, 0, -0.375])
+    assert kb.press(1.4, ' ') == 'stop' and kb.twist(1.4) is None
+    for _ in range(50):
+        kb.press(2.0, '-')
+    assert kb.scale == pytest.approx(0.1)
+    assert kb.press(2.0, 't') == 'frame' and kb.in_tcp
+    assert kb.press(2.0, 'z') is None
+    # every axis has both signs, and no key is both a motion and an action
+    assert sorted(MOTION_KEYS.values()) == [(a, s) for a in range(6) for s in (-1, 1)]
+    assert not set(MOTION_KEYS) & set(ACTION_KEYS)

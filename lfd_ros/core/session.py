@@ -15,14 +15,15 @@ class MotionGate:
     """``update(t, position)`` -> ``'moved'`` (the demonstration begins with this pose),
     ``'still'`` (it ended: still for ``still_time``), else None.
 
-    ``start_distance`` 0: moving from the first pose on; ``still_time`` 0: never still.
+    ``start_distance`` 0: moving from the start (no 'moved' event); ``still_time`` 0:
+    never still.
     """
 
     def __init__(self, start_distance=0.0, still_radius=0.002, still_time=0.0):
         self.start_distance = float(start_distance)
         self.still_radius = float(still_radius)
         self.still_time = float(still_time)
-        self.moving = False
+        self.moving = self.start_distance <= 0.0
         self._ref = None          # the pose when armed
         self._anchor = None       # (t, position) the TCP has stayed near since
         self._ended = False
@@ -34,13 +35,15 @@ class MotionGate:
         if not self.moving:
             if self._ref is None:
                 self._ref = p.copy()
-            if np.linalg.norm(p - self._ref) <= self.start_distance and \
-                    self.start_distance > 0.0:
+            if np.linalg.norm(p - self._ref) <= self.start_distance:
                 return None
             self.moving = True
             self._anchor = (t, p.copy())
             return 'moved'
         if self.still_time <= 0.0:
+            return None
+        if self._anchor is None:
+            self._anchor = (t, p.copy())
             return None
         t_a, p_a = self._anchor
         if np.linalg.norm(p - p_a) > self.still_radius:

@@ -147,3 +147,79 @@ class TwistHand:
         if a > lim.max_lead_rot:
             self.quaternion = Q.normalize(Q.multiply(
                 Q.quat_from_rotvec(r * (lim.max_lead_rot / a)), q))
+
+
+# ------------------------------------------------------------------------ the keyboard
+#: key -> (axis 0-5 of the twist (vx, vy, vz, wx, wy, wz), sign): held keys move the hand
+MOTION_KEYS = {
+    'w': (0, +1), 's': (0, -1), 'a': (1, +1), 'd': (1, -1), 'q': (2, +1), 'e': (2, -1),
+    'j': (3, +1), 'l': (3, -1), 'i': (4, +1), 'k': (4, -1), 'u': (5, +1), 'o': (5, -1),
+}
+#: key -> action of lfd_teleop_keyboard
+ACTION_KEYS = {
+    'r': 'record',      # start / stop recording (recorder/start, recorder/stop)
+    'x': 'discard',     # remove the last demonstration (recorder/discard)
+    'h': 'home',        # reset the arm to the task's home (sim/reset)
+    'g': 'learn',       # learn from the kept demonstrations (learner/learn)
+    'p': 'play',        # play the learned model back (playback/start)
+    't': 'frame',       # twists in the base frame <-> the TCP frame
+    '+': 'faster', '=': 'faster', '-': 'slower',
+    ' ': 'stop',        # let go at once
+    'Q': 'quit',
+}
+
+
+def key_help():
+    """The key map as lines of text (printed on start and in the README)."""
+    return [
+        'move (hold):  w/s +x/-x   a/d +y/-y   q/e +z/-z',
+        'rotate:       j/l +-roll (x)   i/k +-pitch (y)   u/o +-yaw (z)',
+        't  twists in base / TCP frame     +/-  speed up / down     space  let go',
+        'r  start / stop recording   x  discard the last demonstration   h  home',
+        'g  learn from the kept demonstrations   p  play the model back   Q  quit',
+    ]
+
+
+class KeyboardTwist:
+    """Twist from key presses: a terminal reports key repeats, not releases, so a key
+    counts as held until ``hold`` s after its last repeat (longer than a terminal's
+    initial repeat delay). Speeds scale by ``step`` per faster/slower key, within
+    ``(min_scale, max_scale)`` of the base speeds ``linear`` [m/s] and ``angular``
+    [rad/s]."""
+
+    def __init__(self, linear=0.05, angular=0.3, hold=0.6, step=1.25, min_scale=0.1,
+                 max_scale=5.0):
+        self.linear, self.angular, self.hold, self.step = linear, angular, hold, step
+        self.min_scale, self.max_scale = min_scale, max_scale
+        self.scale = 1.0
+        self.in_tcp = False
+        self._axis = None        # (axis, sign) of the held key
+        self._t_key = -1e9
+
+    def press(self, t, key):
+        """A key at ``t`` [s]: returns the action name of an action key, 'move' for a
+        motion key, None for any other key."""
+        if key in MOTION_KEYS:
+            self._axis, self._t_key = MOTION_KEYS[key], t
+            return 'move'
+        action = ACTION_KEYS.get(key)
+        if action == 'faster':
+            self.scale = min(self.scale * self.step, self.max_scale)
+        elif action == 'slower':
+            self.scale = max(self.scale / self.step, self.min_scale)
+        elif action == 'frame':
+            self.in_tcp = not self.in_tcp
+        elif action == 'stop':
+            self._axis = None
+        return action
+
+    def twist(self, t):
+        """(6,) twist at ``t`` (linear [m/s], angular [rad/s]), or None when no key is
+        held (nothing to send: the hand's deadman lets go)."""
+        if self._axis is None or t - self._t_key > self.hold:
+            self._axis = None
+            return None
+        axis, sign = self._axis
+        out = np.zeros(6)
+        out[axis] = sign * self.scale * (self.linear if axis < 3 else self.angular)
+        return out
