@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -360,8 +361,11 @@ def test_no_start_before_the_controller_is_matched(model_path, ros):
     resp = _start_when_ready(h, wait_for=('no /clock', 'only 0 subscriber(s)'))
     assert not resp.success and 'only 1 subscriber(s) matched' in resp.message, resp.message
     assert all(r.successful for r in h.set_params('playback', min_subscribers=1))
-    resp = _start_when_ready(h)
+    # match_settle: refused until the count has held for 0.5 s
+    t0 = time.monotonic()
+    resp = _start_when_ready(h, wait_for=('no /clock', 'no /franka/ee_pose', 'try again'))
     assert resp.success, resp.message
+    assert time.monotonic() - t0 >= 0.5
     assert wait_until(lambda: sp.states()[-1:] == ['running'], 10.0), sp.states()
 
 

@@ -428,15 +428,19 @@ class Playback(Node):
             self._matched_since = None
         elif self._matched_since is None:
             self._matched_since = time.monotonic()
-        if matched < p['min_subscribers'] or \
-                time.monotonic() - self._matched_since < p['match_settle']:
+        if p['min_subscribers'] > 0 and matched < p['min_subscribers']:
             # setpoints are volatile: a controller still being discovered would miss the
             # start of the motion
             raise ValueError(f'only {matched} subscriber(s) matched on '
                              f'{self._pub_pose.topic_name} '
-                             f'(min_subscribers {p["min_subscribers"]}, held for '
-                             f'match_settle {p["match_settle"]:g} s): is the controller '
+                             f'(min_subscribers {p["min_subscribers"]}): is the controller '
                              'running and discovered yet?')
+        if p['min_subscribers'] > 0 and \
+                time.monotonic() - self._matched_since < p['match_settle']:
+            raise ValueError(f'{matched} subscriber(s) matched on {self._pub_pose.topic_name} '
+                             f'only {time.monotonic() - self._matched_since:.2f} s ago '
+                             f'(match_settle {p["match_settle"]:g} s: the newest may not '
+                             'have matched this writer yet); try again')
         path = os.path.expanduser(p['model_path'])
         model = LfDModel.load(path)
         goal_p = goal_q = None
