@@ -19,6 +19,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob.glob('launch/*.launch.yaml')),
     ],
     # The compiled 1 kHz control tick (numpy reference in lfd_ros/core/control/law.py); optional:
     # without a C compiler the package installs and runs the reference, slower.
@@ -65,6 +66,7 @@ setup(
             'lfd_robot_adapter = lfd_ros.nodes.robot_adapter:main',
             'lfd-ft-calibrate = lfd_ros.cli.ft_calibrate:main',
             'lfd-check-robot = lfd_ros.cli.check_robot:main',
+            'lfd-launch = lfd_ros.cli.launch:main',
         ],
     },
 )

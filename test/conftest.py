@@ -37,6 +37,7 @@ PROCESS_TESTS = {
                       'test_stop_service_indices_and_malformed_input',
                       'test_publisher_dies_mid_demo',
                       'test_demo_session_begins_on_motion_ends_when_still_and_is_discarded'},
+    'test_launch': {'test_each_file_starts_its_nodes_and_they_connect'},
     'test_tasks': {'test_a_plugin_task_is_demonstrated_and_learned_by_the_nodes'},
 }
 

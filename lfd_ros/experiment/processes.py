@@ -103,7 +103,8 @@ def _ros_value(v):
     return repr(v)
 
 
-def node_command(executable, params=None, params_file=None, remap=None, name=None):
+def node_command(executable, params=None, params_file=None, remap=None, name=None,
+                 namespace=None):
     """Command line for a node: its console script if on the PATH, else ``python -c`` of
     the script's function (:func:`console_scripts`).
 
@@ -117,6 +118,8 @@ def node_command(executable, params=None, params_file=None, remap=None, name=Non
         ROS 2 params YAML file(s) (``--params-file``, later files override earlier ones).
     remap : dict, optional
         Topic remappings ``from:=to``.
+    name, namespace : str, optional
+        The node's name and namespace (``__node``, ``__ns``).
     """
     exe = shutil.which(executable, path=os.path.dirname(sys.executable) + os.pathsep
                        + os.environ.get('PATH', ''))
@@ -132,6 +135,8 @@ def node_command(executable, params=None, params_file=None, remap=None, name=Non
     ros_args = []
     if name:
         ros_args += ['-r', f'__node:={name}']
+    if namespace:
+        ros_args += ['-r', f"__ns:=/{namespace.strip('/')}"]
     files = [params_file] if isinstance(params_file, (str, os.PathLike)) else params_file
     for f in files or ():
         ros_args += ['--params-file', str(f)]
@@ -204,8 +209,8 @@ class ProcessGroup:
         self._old_handlers = {}
 
     def start(self, executable, params=None, params_file=None, remap=None, name=None,
-              log_name=None, cpus=None):
-        cmd = node_command(executable, params, params_file, remap, name)
+              log_name=None, cpus=None, namespace=None):
+        cmd = node_command(executable, params, params_file, remap, name, namespace)
         proc = NodeProcess(log_name or name or executable, cmd, self.env, self.log_dir, cpus)
         self.procs.append(proc)
         with open(os.path.join(self.log_dir, 'pids'), 'a', encoding='utf-8') as f:
