@@ -345,7 +345,7 @@ def test_no_start_before_the_first_clock(model_path, ros):
     when /franka/ee_pose came before /clock). Refused with a clear message instead."""
     group, h, _ = ros
     _start_playback(group, h, model_path, start_from_current=False)
-    resp = h.call('/playback/start')
+    resp = h.start_playback(wait_for=())      # (a lost reply is asked again, not a refusal)
     assert not resp.success and 'no /clock received yet' in resp.message, resp.message
 
 

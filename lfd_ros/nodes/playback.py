@@ -121,9 +121,8 @@ from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
                                         CRISP_MAX_TRANSLATIONAL, crisp_stiffness, crisp_wrench)
 from lfd_ros.ros import qos
 from lfd_ros.io.model_file import STIFFNESS_MODES, LfDModel, ModelError
-from lfd_ros.ros.cdr import read_pose_stamped
-from lfd_ros.ros.conversions import (fill_pose_msg, fill_wrench_msg, pose_from_msg,
-                                     pose_from_ros_list, pose_from_values)
+from lfd_ros.ros.conversions import (LatestPose, fill_pose_msg, fill_wrench_msg,
+                                     pose_from_msg, pose_from_ros_list)
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
@@ -295,7 +294,7 @@ class Playback(Node):
         self._msg_k = Float64MultiArray()
         self._current = None        # (position, quaternion, monotonic receive time)
         self._matched_since = None  # monotonic time min_subscribers was first seen matched
-        self._n_bad_pose = 0
+        self._pose_in = LatestPose('/franka/ee_pose', self.get_logger())
         self._run = None            # _Run of the motion in progress
         self._timer = None
         self.state = None
@@ -319,16 +318,10 @@ class Playback(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_pose(self, data):
-        try:
-            sec, nanosec, _, values = read_pose_stamped(data)
-            pos, quat = pose_from_values(values)
-        except (ValueError, TypeError) as exc:
-            self._n_bad_pose += 1
-            self.get_logger().warning(f'/franka/ee_pose: malformed message dropped ({exc}); '
-                                      f'{self._n_bad_pose} so far', throttle_duration_sec=1.0)
-            return
-        self._current = (pos, quat, time.monotonic())
-        self._current_stamp_ns = sec * 1_000_000_000 + nanosec
+        pose = self._pose_in
+        if pose(data):
+            self._current = (pose.position, pose.quaternion, pose.rx_monotonic)
+            self._current_stamp_ns = pose.stamp_ns
 
     def _pose_input(self, msg, topic, counter):
         """(position, quaternion) of a pose input in the node's frame, or None: rejected

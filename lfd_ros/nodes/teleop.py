@@ -38,8 +38,7 @@ from std_msgs.msg import Bool, String
 
 from lfd_ros.core.teleop import TeleopLimits, TwistHand
 from lfd_ros.ros import qos
-from lfd_ros.ros.cdr import read_pose_stamped
-from lfd_ros.ros.conversions import fill_pose_msg, pose_from_values
+from lfd_ros.ros.conversions import LatestPose, fill_pose_msg
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 
@@ -85,7 +84,7 @@ class TeleopNode(Node):
         self._t_int_ns = None        # stamp of the newest intent [ns]
         self._t_wall = 0.0
         self._sent_ns = -1           # stamp of the newest intent sent [ns]
-        self._n_bad_pose = 0
+        self._pose_in = LatestPose('franka/ee_pose', self.get_logger())
         self._engaged_sent = None
         self._state_wall = 0.0
         self.pub_pose = self.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT)
@@ -113,15 +112,9 @@ class TeleopNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_pose(self, data):
-        try:
-            sec, nsec, _, values = read_pose_stamped(data)
-            pos, quat = pose_from_values(values)
-        except (ValueError, TypeError) as exc:
-            self._n_bad_pose += 1
-            self.get_logger().warning(f'franka/ee_pose: malformed message dropped ({exc}); '
-                                      f'{self._n_bad_pose} so far', throttle_duration_sec=1.0)
-            return
-        self._pose = (pos, quat, sec * _NS + nsec)
+        pose = self._pose_in
+        if pose(data):
+            self._pose = (pose.position, pose.quaternion, pose.stamp_ns)
 
     def _on_twist_stamped(self, msg):
         frame = msg.header.frame_id.strip()

@@ -12,7 +12,7 @@ import numpy as np
 __all__ = ['pose_from_msg', 'fill_pose_msg', 'wrench_from_msg', 'fill_wrench_msg',
            'stamp_to_sec', 'fill_stamp', 'float_array_from_msg',
            'stamp_to_ns', 'pose_from_ros_list', 'quaternion_from_msg',
-           'quaternion_from_ros_list']
+           'quaternion_from_ros_list', 'LatestPose']
 
 
 def stamp_to_sec(stamp):
@@ -164,3 +164,33 @@ def pose_from_ros_list(values, what='pose', warn=None):
     """
     vals = _finite_values(values, 7, what, 'x,y,z,qx,qy,qz,qw')
     return vals[:3].copy(), quaternion_from_ros_list(vals[3:], what, warn)
+
+
+class LatestPose:
+    """The newest valid pose of a serialized ``PoseStamped`` stream (the 1 kHz
+    ``franka/ee_pose`` a node keeps only the newest of): call it with the message bytes
+    (a ``raw=True`` subscription); it returns whether the message was valid. A malformed
+    one is dropped, counted (``n_bad``) and warned about through ``logger`` at most once
+    a second. Fields: ``position`` [m], ``quaternion`` (w, x, y, z), ``stamp_ns``,
+    ``rx_monotonic`` (when it arrived [s]); None before the first."""
+
+    def __init__(self, topic, logger):
+        self.topic, self.logger = topic, logger
+        self.position = self.quaternion = self.stamp_ns = self.rx_monotonic = None
+        self.n_bad = 0
+
+    def __call__(self, data):
+        import time
+        from lfd_ros.ros.cdr import read_pose_stamped
+        try:
+            sec, nsec, _, values = read_pose_stamped(data)
+            pos, quat = pose_from_values(values)
+        except (ValueError, TypeError) as exc:
+            self.n_bad += 1
+            self.logger.warning(f'{self.topic}: malformed message dropped ({exc}); '
+                                f'{self.n_bad} so far', throttle_duration_sec=1.0)
+            return False
+        self.position, self.quaternion = pos, quat
+        self.stamp_ns = sec * 1_000_000_000 + nsec
+        self.rx_monotonic = time.monotonic()
+        return True
