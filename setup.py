@@ -20,6 +20,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob.glob('launch/*.launch.yaml')),
+        ('share/' + PACKAGE + '/config/viz', glob.glob('config/viz/*')),
     ],
     # The compiled 1 kHz control tick (numpy reference in lfd_ros/core/control/law.py); optional:
     # without a C compiler the package installs and runs the reference, slower.

@@ -92,6 +92,29 @@ def test_learn_service_model_path_busy_and_missing_dir(tmp_path, ros):
     late = h.collect(Path, '/lfd/mean_path', qos.LATCHED)
     assert wait_until(lambda: len(late) >= 1, 10.0)
 
+    # the markers (latched): each stiffness ellipsoid's axes and radii are K's from the
+    # model file, K a_i = (5 N / r_i) a_i, to 1e-9
+    from visualization_msgs.msg import MarkerArray
+    from lfd_ros.core import quaternion as Q
+    markers = h.collect(MarkerArray, '/lfd/markers', qos.LATCHED)
+    assert wait_until(lambda: len(markers) >= 1, 10.0)
+    k6 = model.stiffness_matrices(model.sigma, 'K_var', model.covariance)
+    ellipsoids = [m for m in markers[-1][1].markers if m.ns == 'stiffness']
+    assert len(ellipsoids) > 10
+    checked = 0
+    for m in ellipsoids:
+        c = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+        k = int(np.argmin(np.linalg.norm(model.mean.position - c, axis=1)))
+        o = m.pose.orientation
+        axes = Q.matrix_from_quat(np.array([o.w, o.x, o.y, o.z]))
+        radii = np.array([m.scale.x, m.scale.y, m.scale.z]) / 2.0
+        for i in range(3):
+            if 0.002 < radii[i] < 0.1:
+                np.testing.assert_allclose(k6[k, :3, :3] @ axes[:, i],
+                                           5.0 / radii[i] * axes[:, i], atol=1e-9)
+                checked += 1
+    assert checked > 2 * len(ellipsoids)
+
     # missing demo directory: clear message, node stays up and learns again afterwards
     _set_params(h, task='no_such_task')
     resp = h.call('/learner/learn', timeout=30.0)

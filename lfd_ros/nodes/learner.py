@@ -19,7 +19,11 @@ comes when the model is written. Parameters are read at each call, so ``task`` o
 The learned mean path (the inferred mean demonstration) is published as nav_msgs/Path
 on ``lfd/mean_path`` (relative: ``/lfd/mean_path`` in the root namespace; latched, frame
 ``frame_id``; pose ``i`` stamped ``stamp + t_i``), after each learning and at start-up
-when ``model_path`` already exists.
+when ``model_path`` already exists; with it, latched, ``lfd/markers``
+(visualization_msgs/MarkerArray, :mod:`lfd_ros.core.visual`): the mean path, sigma as
+spheres, the stiffness ellipsoids (axes K's eigenvectors, radii growing with
+compliance), the demonstrated force as arrows on contact tasks and the identified
+constraint frames -- for RViz or Foxglove (frame ``frame_id``).
 """
 import os
 import threading
@@ -30,12 +34,15 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from lfd_ros.ros import qos
 from lfd_ros.io.bags import DemoBagError
 from lfd_ros.io.model_file import LfDModel, ModelError
 from lfd_ros.core.learning import JOB_PARAMS, LEARNER_PARAMS, LEARNING_PARAMS
+from lfd_ros.core.visual import model_shapes
 from lfd_ros.ros.conversions import fill_pose_msg
+from lfd_ros.ros.markers import marker_array
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import declare_parameters, read_parameters
 from lfd_ros.pipeline import learn_from_paths
@@ -93,6 +100,7 @@ class Learner(Node):
         self._lock = threading.Lock()
         self._busy_since = None
         self._path_pub = self.create_publisher(Path, 'lfd/mean_path', qos.LATCHED)
+        self._markers_pub = self.create_publisher(MarkerArray, 'lfd/markers', qos.LATCHED)
         self.create_service(Trigger, '~/learn', self._on_learn,
                             callback_group=ReentrantCallbackGroup())
         p = read_parameters(self, NODE_PARAMS)
@@ -107,8 +115,11 @@ class Learner(Node):
         self.get_logger().info(f'ready: ~/learn learns from {src} into {model_path}')
 
     def publish_mean_path(self, model):
+        """lfd/mean_path and the model's markers (lfd/markers: lfd_ros.core.visual)."""
         frame = self.get_parameter('frame_id').value
-        self._path_pub.publish(path_msg_from_demo(model.mean, frame, self.get_clock().now()))
+        now = self.get_clock().now()
+        self._path_pub.publish(path_msg_from_demo(model.mean, frame, now))
+        self._markers_pub.publish(marker_array(model_shapes(model), frame, now.to_msg()))
 
     # ------------------------------------------------------------------ service
     def _on_learn(self, request, response):
