@@ -51,3 +51,6 @@ recorder:
     stop_when_still: 0.0
     # the ball the TCP stays in to count as still [m]
     still_radius: 0.002
+    # start waits up to this long [s, wall time] for the first pose and wrench when
+    # none has come yet (a publisher still being discovered), then refuses
+    start_timeout: 5.0

@@ -36,7 +36,8 @@ PROCESS_TESTS = {
     'test_recorder': {'test_signal_mid_recording_leaves_complete_bag',
                       'test_stop_service_indices_and_malformed_input',
                       'test_publisher_dies_mid_demo',
-                      'test_demo_session_begins_on_motion_ends_when_still_and_is_discarded'},
+                      'test_demo_session_begins_on_motion_ends_when_still_and_is_discarded',
+                      'test_start_waits_for_the_first_messages_and_refuses_without_them'},
     'test_launch': {'test_each_file_starts_its_nodes_and_they_connect'},
     'test_tasks': {'test_a_plugin_task_is_demonstrated_and_learned_by_the_nodes'},
 }

@@ -180,8 +180,10 @@ def test_overruns_are_counted_and_warned_about_once_per_stats_period():
     ticks = int(stats.split('ticks=')[1].split()[0])           # of the last stats period
     missed = float(stats.split('missed_fraction=')[1].split()[0])
     overruns = int(stats.split('overruns=')[1].split()[0])     # since the start
-    # a few ticks suffice: the matter is that (nearly) every one of them overran
-    assert ticks >= 20 and missed > 0.95 and overruns > ticks
+    # a few ticks suffice: the matter is that most of them overran (a 1 kHz sim cannot
+    # feed 0.2 ms periods; on a busy machine some queued states are handled back to back,
+    # which makes those periods short: 7 % of them in one loaded run)
+    assert ticks >= 20 and missed > 0.5 and overruns > ticks
     wall = float(stats.split('wall_time_s=')[1].split()[0])
     assert 3 <= warnings <= wall / 0.5 + 1
 

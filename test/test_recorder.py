@@ -473,3 +473,21 @@ def test_demo_session_begins_on_motion_ends_when_still_and_is_discarded(tmp_path
     assert json.loads(states[-1][1].data)['discarded'] == 1
     again = h.call('/recorder/discard')
     assert not again.success and 'nothing to discard' in again.message
+
+
+def test_start_waits_for_the_first_messages_and_refuses_without_them(tmp_path, ros):
+    """A start before any pose or wrench has come (a publisher still being discovered, or
+    none at all): it waits start_timeout for them, then refuses naming the topics."""
+    group, h, sims = ros
+    _start_recorder(group, tmp_path, start_timeout=0.5)
+    h.wait_for_service('/recorder/start')
+    resp = h.call('/recorder/start', timeout=15.0)
+    assert not resp.success
+    assert 'no /franka/ee_pose and no /ft_sensor/wrench received yet' in resp.message
+    assert not (tmp_path / 'watering').exists() or not any((tmp_path / 'watering').iterdir())
+    sim = FakeSim(h).start()
+    sims.append(sim)
+    assert wait_until(lambda: h.call('/recorder/start', timeout=15.0).success, 20.0)
+    time.sleep(0.3)
+    stop = h.call('/recorder/stop')
+    assert stop.success and ' samples over ' in stop.message

@@ -150,6 +150,9 @@ PARAMS = {
                                  '[s, pose stamps]; 0 = only on stop', 0.0, 3600.0),
     'still_radius': ParamSpec(0.002, 'the ball the TCP stays in to count as still [m]',
                               0.0, 1.0),
+    'start_timeout': ParamSpec(5.0, 'start waits up to this long [s, wall time] for the '
+                               'first pose and wrench when none has come yet (a publisher '
+                               'still being discovered), then refuses', 0.0, 600.0),
 }
 
 
@@ -291,6 +294,7 @@ class _Stream:
         self.last_rx = time.monotonic()  # wall time of the last *valid* message
         self.warned = False
         self.n_invalid = 0
+        self.n_valid = 0                 # valid messages since the node started
         self.frame_id = ''
 
 
@@ -434,6 +438,7 @@ class Recorder(Node):
                                   throttle_duration_sec=1.0)
 
     def _fresh(self, stream):
+        stream.n_valid += 1
         stream.last_rx = time.monotonic()
         if stream.warned:
             stream.warned = False
@@ -462,6 +467,14 @@ class Recorder(Node):
             response.success = False
             response.message = (f'already recording to {self._writer.path} '
                                 f'({self._sampler.n_samples} samples); call stop first')
+            return response
+        missing = self._await_streams(self.get_parameter('start_timeout').value)
+        if missing:
+            response.success = False
+            response.message = (f'cannot start recording: no {" and no ".join(missing)} '
+                                'received yet (is the robot or the simulation running, and '
+                                'are the topics the ones it publishes?)')
+            self.get_logger().error(response.message)
             return response
         try:
             path = self.start_recording()
@@ -495,20 +508,39 @@ class Recorder(Node):
         time (the executor then finds nothing left for their events)."""
         deadline = time.monotonic() + self.p['stop_drain_timeout']
         while not fut.done():
-            took = False
-            for sub, callback in self._subs:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is not None:
-                    took = True
-                    callback(*taken)
-                    if fut.done():
-                        return
-            if not took:
+            if not self._take_queued(fut.done):
                 if time.monotonic() > deadline:
                     self._complete_stop()
                     return
                 time.sleep(2e-4)      # DDS's threads fill the queues meanwhile
+
+    def _take_queued(self, done=lambda: False):
+        """Take one queued message of each subscription, if any, and handle it as the
+        executor would (with its DDS reception time); stops early once ``done()``.
+        Returns whether any was taken."""
+        took = False
+        for sub, callback in self._subs:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is not None:
+                took = True
+                callback(*taken)
+                if done():
+                    break
+        return took
+
+    def _await_streams(self, timeout):
+        """Before a start: wait up to ``timeout`` s for a first valid pose and wrench
+        (taking the queued messages here, as :meth:`_drain` does). Returns the topics
+        still without one."""
+        deadline = time.monotonic() + timeout
+
+        def missing():
+            return [s.topic for s in (self._pose, self._wrench) if s.n_valid == 0]
+        while missing() and time.monotonic() < deadline:
+            if not self._take_queued():
+                time.sleep(1e-3)
+        return missing()
 
     def begin_stop(self, reason):
         """Stop now: messages received before this instant still get recorded.
