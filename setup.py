@@ -58,6 +58,7 @@ setup(
             'lfd-experiment = lfd_ros.cli.experiment:main',
             'lfd_sim = sim_bridge.nodes.sim:main',
             'lfd_demonstrator = sim_bridge.nodes.demonstrator:main',
+            'lfd_view = sim_bridge.nodes.view:main',
             'lfd_recorder = lfd_ros.nodes.recorder:main',
             'lfd_learner = lfd_ros.nodes.learner:main',
             'lfd_playback = lfd_ros.nodes.playback:main',

@@ -1,5 +1,6 @@
-# Reproduce a learned model on the simulated arm: lfd_sim (1 kHz wall clock), lfd_controller
-# (hybrid force / variable impedance, config/controller.yaml) and lfd_playback (the DMP).
+# Reproduce a learned model on the simulated arm: lfd_sim (1 kHz wall clock), lfd_view,
+# lfd_controller (hybrid force / variable impedance, config/controller.yaml) and
+# lfd_playback (the DMP).
 # Start the motion with: ros2 service call /playback/start std_srvs/srv/Trigger (or the
 # keyboard's p).
 #   lfd-launch reproduce.launch.yaml model:=~/lfd_models/teach.npz
@@ -14,6 +15,13 @@ launch:
     param:
     - {name: scene, value: $(var scene)}
     - {name: mode, value: realtime}
+- node:
+    pkg: lfd_ros
+    exec: lfd_view
+    name: view
+    param:
+    - {name: scene, value: $(var scene)}
+    - {name: drag, value: false}
 - node:
     pkg: lfd_ros
     exec: lfd_controller

@@ -1,5 +1,6 @@
 # Teach the simulated arm yourself: lfd_sim (1 kHz wall clock, teach mode: gravity
-# compensation and the person's hand), lfd_teleop (twists -> the hand), lfd_recorder and
+# compensation and the person's hand), lfd_view (the 3D window: Ctrl + right-drag a
+# selected link to guide), lfd_teleop (twists -> the hand), lfd_recorder and
 # lfd_learner. Then, in a terminal: lfd_teleop_keyboard (or any Twist device on cmd_vel).
 #   lfd-launch teach.launch.yaml task:=my_task scene:=whiteboard
 #   ros2 launch lfd_ros teach.launch.yaml task:=my_task        (on a ROS install)
@@ -17,6 +18,12 @@ launch:
     - {name: scene, value: $(var scene)}
     - {name: mode, value: realtime}
     - {name: teach_mode, value: true}
+- node:
+    pkg: lfd_ros
+    exec: lfd_view
+    name: view
+    param:
+    - {name: scene, value: $(var scene)}
 - node:
     pkg: lfd_ros
     exec: lfd_teleop

@@ -1,15 +1,23 @@
 #!/usr/bin/env bash
-# Optional system packages: tmux, and for offscreen rendering of the simulation (sim_bridge.sim.render,
+# Optional system packages: tmux, an X server for the view, and for offscreen rendering of the simulation (sim_bridge.sim.render,
 # the lfd_sim sim/render service): OSMesa, a software OpenGL that needs no display or GPU.
 # Without it rendering falls back to EGL if present, else its tests skip with the reason.
 # Needs root (apt); harmless to run twice.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-# tmux: the keyboard teleop's test drives lfd_teleop_keyboard in it (skipped without)
-if ! command -v tmux >/dev/null && command -v apt-get >/dev/null; then
-    $SUDO apt-get update -qq && $SUDO env DEBIAN_FRONTEND=noninteractive \
-        apt-get install -y -qq tmux || echo "tmux not installed (its test skips)" >&2
+# tmux (the keyboard teleop's test drives lfd_teleop_keyboard in it); Xvfb, Mesa, xwd,
+# ImageMagick and xdotool (lfd_view's window tests: a screenshot, a scripted mouse drag).
+# Each test skips without its tools.
+need=()
+command -v tmux >/dev/null || need+=(tmux)
+command -v Xvfb >/dev/null || need+=(xvfb libgl1-mesa-dri)
+command -v xwd >/dev/null || need+=(x11-apps)
+command -v convert >/dev/null || need+=(imagemagick)
+command -v xdotool >/dev/null || need+=(xdotool)
+if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
+    { $SUDO apt-get update -qq && $SUDO env DEBIAN_FRONTEND=noninteractive \
+        apt-get install -y -qq "${need[@]}"; } || echo "not installed: ${need[*]} (their tests skip)" >&2
 fi
 if ldconfig -p 2>/dev/null | grep -q libOSMesa.so; then
     echo "libOSMesa present"

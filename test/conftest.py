@@ -39,6 +39,8 @@ PROCESS_TESTS = {
                       'test_demo_session_begins_on_motion_ends_when_still_and_is_discarded',
                       'test_start_waits_for_the_first_messages_and_refuses_without_them'},
     'test_launch': {'test_each_file_starts_its_nodes_and_they_connect'},
+    'test_view': {'test_the_window_shows_the_arm_and_changes_when_it_moves',
+                  'test_a_mouse_drag_guides_the_arm_in_teach_mode_and_the_sensor_reads_no_contact'},
     'test_tasks': {'test_a_plugin_task_is_demonstrated_and_learned_by_the_nodes'},
 }
 

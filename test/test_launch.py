@@ -38,12 +38,13 @@ def test_every_shipped_file_names_real_executables_parameters_and_files(fname):
 def test_arguments_and_typed_values():
     nodes, args = load_launch('teach.launch.yaml', {'task': 'pour', 'start_distance': '0.005'})
     assert args['task'] == 'pour' and args['scene'] == 'empty'
-    sim, teleop, rec, learner = nodes
+    sim, view, teleop, rec, learner = nodes
+    assert view.params == {'scene': 'empty'}
     assert sim.params == {'scene': 'empty', 'mode': 'realtime', 'teach_mode': True}
     assert rec.params['start_distance'] == 0.005          # read as YAML: a double
     assert learner.params['model_path'] == '~/lfd_models/{task}.npz'
     nodes, _ = load_launch('reproduce.launch.yaml')
-    ctl = nodes[1]
+    ctl = nodes[2]
     assert ctl.params_files == [os.path.join(ROOT, 'config', 'controller.yaml')]
     assert ctl.params == {'task': ''}
 
@@ -72,8 +73,8 @@ def test_an_undeclared_argument_is_refused_naming_the_declared_ones():
         load_launch('teach.launch.yaml', {'sceen': 'whiteboard'})
 
 
-def _launch(fname, domain, log_dir, *args):
-    env = ros_env(domain)
+def _launch(fname, domain, log_dir, *args, env_extra=None):
+    env = ros_env(domain, env_extra)
     return subprocess.Popen([sys.executable, '-c', 'from lfd_ros.cli.launch import main; main()',
                              fname, '--log-dir', str(log_dir), *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -105,9 +106,18 @@ def _alive(log_dir):
 def test_each_file_starts_its_nodes_and_they_connect(tmp_path, fname, args, services):
     import rclpy
     from rclpy.context import Context
+    import shutil
     domain = pick_domain_id(os.getpid() + hash(fname) % 1000)
     extra = [f'demo_dir:={tmp_path}'] if fname.startswith('teach') else []
-    proc = _launch(fname, domain, tmp_path / 'logs', *args, *extra)
+    xvfb, display = None, {}
+    if any(n.executable == 'lfd_view' for n in load_launch(fname, dict(
+            a.split(':=') for a in args + extra))[0]):    # the view needs a display
+        if shutil.which('Xvfb') is None:
+            pytest.skip('lfd_view needs a display: Xvfb (scripts/ci_system_deps.sh)')
+        display = {'DISPLAY': f':{60 + os.getpid() % 30}'}
+        xvfb = subprocess.Popen(['Xvfb', display['DISPLAY'], '-nolisten', 'tcp'],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = _launch(fname, domain, tmp_path / 'logs', *args, *extra, env_extra=display)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node('launch_probe', context=ctx)
@@ -125,6 +135,9 @@ def test_each_file_starts_its_nodes_and_they_connect(tmp_path, fname, args, serv
         rclpy.try_shutdown(context=ctx)
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
+    if xvfb is not None:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
     assert 'Traceback' not in out, out
     assert _alive(str(tmp_path / 'logs')) == []
 

@@ -48,6 +48,7 @@ CONFIG_FILES = {
     'controller.yaml': 'lfd_ros.nodes.controller',
     'robot_adapter.yaml': 'lfd_ros.nodes.robot_adapter',
     'teleop.yaml': 'lfd_ros.nodes.teleop',
+    'view.yaml': 'sim_bridge.nodes.view',
 }
 
 
