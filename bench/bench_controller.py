@@ -198,9 +198,10 @@ def run_baseline(seconds, tmp):
         return json.load(f), _read_json(sim_out)
 
 
-def run_controller(seconds, tmp, name, rt):
+def run_controller(seconds, tmp, name, rt, also=None):
     """One lfd_sim + lfd_controller run; ``rt``: dict of the real-time parameters, the
-    CPUs of the other processes (``others``) and optionally the sim's own CPUs."""
+    CPUs of the other processes (``others``) and optionally the sim's own CPUs;
+    ``also(group, others)``: start more processes beside them (bench_view.py)."""
     out = os.path.join(tmp, f'controller_{name}.json')
     sim_out = os.path.join(tmp, f'sim_{name}.json')
     rt = dict(rt)
@@ -210,6 +211,8 @@ def run_controller(seconds, tmp, name, rt):
     with ProcessGroup() as g:
         sim = g.start('lfd_sim', params=dict(sim_rt, mode='realtime', scene='empty'),
                       cpus=others)
+        if also is not None:
+            also(g, others)
         sp = _setpoints(g, sim_out, others)
         try:
             ctl = g.start('lfd_controller', params=dict(rt, **ctl_only, stats_file=out,

@@ -484,7 +484,7 @@ class SimNode(Node):
         if time.monotonic() - self._last_publish_wall > self.p['lockstep_timeout']:
             self.counters['republished'] += 1
             self._check_listeners()
-            self._publish_state()
+            self._publish_state(clock_now=True)
 
     def run(self, executor, should_stop):
         """Spin: in lockstep as any node; in realtime the stepping loop itself, on this
@@ -678,7 +678,11 @@ class SimNode(Node):
                 'hand lets go')
 
     # -- outputs -----------------------------------------------------------------
-    def _publish_state(self):
+    def _publish_state(self, clock_now=False):
+        """The state's streams at their rates; ``clock_now`` (the lockstep watchdog's
+        re-publication): /clock too, whatever its rate -- a node that missed the newest
+        best-effort /clock (a busy machine drops some) would otherwise wait for a step
+        that waits for it (the other streams stay on their grids)."""
         k = self.step_count
         sim = self.sim
         if self.sim_time_stamps:
@@ -688,7 +692,7 @@ class SimNode(Node):
         if k >= self._listeners_checked + 100:   # who listens, refreshed every 100 steps
             self._check_listeners()
         div = self._div_active
-        if div['clock'] and k % div['clock'] == 0:
+        if div['clock'] and (k % div['clock'] == 0 or clock_now):
             self.pub_clock.publish(self.w_clock.write((), t_ns))
         if div['wrench'] and k % div['wrench'] == 0:
             self.pub_wrench.publish(self.w_wrench.write(sim.wrench, t_ns))
