@@ -505,7 +505,12 @@ def test_arrival_timing_from_the_crisp_streams_reproduces_watering(watering_mode
         # sync holds the clock within the look-ahead, so no tick passes one (crisp's
         # stream skips the ones a late tick passed: arrival has no use for them) -- unless
         # a wait timed out before the one at the stream's end
-        assert stats['setpoints_pose'] == n_sent, (stats['setpoints_pose'], n_sent)
+        # (crisp: the playback and the controller are new processes for this run, and on a
+        # busy machine the controller's reader has matched the playback's writer after
+        # the first setpoint in 2 of about 8 loaded runs although the writer had seen the
+        # reader for match_settle: volatile setpoints, a late reader misses that one)
+        lost = n_sent - stats['setpoints_pose']
+        assert lost == 0 or (crisp and lost == 1), (stats['setpoints_pose'], n_sent)
         if not crisp and stats['setpoint_sync_timeouts'] <= 1:
             assert n_sent == len(rep.t), (n_sent, len(rep.t))
         assert n_sent <= len(rep.t)
