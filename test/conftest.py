@@ -17,7 +17,7 @@ PROCESS_MODULES = {
     'test_ft_calibrate_node', 'test_learner_node', 'test_namespace', 'test_safety_topics',
     'test_phase_stopping_topics', 'test_pipeline_integration', 'test_playback',
     'test_robot_adapter_topics',
-    'test_sim_node', 'test_teleop_topics', 'test_teleop_keyboard',
+    'test_sim_node', 'test_teleop_topics', 'test_teleop_keyboard', 'test_workflow',
 }
 
 #: the process tests of modules that also hold in-process tests: module -> test names

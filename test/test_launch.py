@@ -1,12 +1,12 @@
 """Launch files (launch/*.launch.yaml) through lfd_ros.io.launch_file and lfd-launch."""
+import contextlib
 import importlib
 import os
 import signal
-import subprocess
-import sys
 
 import pytest
 
+from desktop import launch, launch_logs, launched_alive, missing, xvfb
 from lfd_ros.experiment.processes import console_scripts, pick_domain_id, ros_env, wait_until
 from lfd_ros.io.launch_file import LaunchError, load_launch, parse_launch
 from lfd_ros.ros.parameters import CONFIG_FILES, node_schema
@@ -73,29 +73,6 @@ def test_an_undeclared_argument_is_refused_naming_the_declared_ones():
         load_launch('teach.launch.yaml', {'sceen': 'whiteboard'})
 
 
-def _launch(fname, domain, log_dir, *args, env_extra=None):
-    env = ros_env(domain, env_extra)
-    return subprocess.Popen([sys.executable, '-c', 'from lfd_ros.cli.launch import main; main()',
-                             fname, '--log-dir', str(log_dir), *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-
-
-def _alive(log_dir):
-    pids = []
-    path = os.path.join(log_dir, 'pids')
-    for line in open(path, encoding='utf-8') if os.path.exists(path) else ():
-        pid = int(line.split()[0])
-        try:
-            os.kill(pid, 0)
-            with open(f'/proc/{pid}/stat', encoding='utf-8') as f:
-                if f.read().split()[2] != 'Z':
-                    pids.append(pid)
-        except (ProcessLookupError, FileNotFoundError):
-            pass
-    return pids
-
-
 @pytest.mark.parametrize('fname, args, services', [
     ('teach.launch.yaml', ['scene:=empty'],
      ['/recorder/start', '/recorder/discard', '/learner/learn', '/sim/reset']),
@@ -106,45 +83,31 @@ def _alive(log_dir):
 def test_each_file_starts_its_nodes_and_they_connect(tmp_path, fname, args, services):
     import rclpy
     from rclpy.context import Context
-    import shutil
     domain = pick_domain_id(os.getpid() + hash(fname) % 1000)
     extra = [f'demo_dir:={tmp_path}'] if fname.startswith('teach') else []
-    xvfb, display = None, {}
-    if any(n.executable == 'lfd_view' for n in load_launch(fname, dict(
-            a.split(':=') for a in args + extra))[0]):    # the view needs a display
-        if shutil.which('Xvfb') is None:
-            pytest.skip('lfd_view needs a display: Xvfb (scripts/ci_system_deps.sh)')
-        display = {'DISPLAY': f':{60 + os.getpid() % 30}'}
-        xvfb = subprocess.Popen(['Xvfb', display['DISPLAY'], '-nolisten', 'tcp'],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    proc = _launch(fname, domain, tmp_path / 'logs', *args, *extra, env_extra=display)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node('launch_probe', context=ctx)
-    try:
-        def ready():
-            names = {n for n, _ in node.get_service_names_and_types()}
-            return all(s in names for s in services)
-        assert wait_until(ready, 90.0, 0.5), (
-            sorted(n for n, _ in node.get_service_names_and_types()),
-            proc.poll(), _logs(tmp_path / 'logs'))
-        n_nodes = len(_alive(str(tmp_path / 'logs')))
-        assert n_nodes == len(load_launch(fname, dict(a.split(':=') for a in args + extra))[0])
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
-    if xvfb is not None:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
+    nodes = load_launch(fname, dict(a.split(':=') for a in args + extra))[0]
+    with contextlib.ExitStack() as stack:
+        display = {}
+        if any(n.executable == 'lfd_view' for n in nodes):     # the view needs a display
+            if missing('Xvfb'):
+                pytest.skip('lfd_view needs a display: Xvfb (scripts/ci_system_deps.sh)')
+            display = {'DISPLAY': stack.enter_context(xvfb(base=60))}
+        proc = launch(fname, ros_env(domain, display), tmp_path / 'logs', *args, *extra)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node('launch_probe', context=ctx)
+        try:
+            def ready():
+                names = {n for n, _ in node.get_service_names_and_types()}
+                return all(s in names for s in services)
+            assert wait_until(ready, 90.0, 0.5), (
+                sorted(n for n, _ in node.get_service_names_and_types()),
+                proc.poll(), launch_logs(tmp_path / 'logs'))
+            assert len(launched_alive(str(tmp_path / 'logs'))) == len(nodes)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=60)
     assert 'Traceback' not in out, out
-    assert _alive(str(tmp_path / 'logs')) == []
-
-
-def _logs(log_dir):
-    out = {}
-    for f in sorted(os.listdir(log_dir)) if os.path.isdir(log_dir) else ():
-        if f.endswith('.log'):
-            out[f] = open(os.path.join(log_dir, f), encoding='utf-8').read()[-800:]
-    return out
+    assert launched_alive(str(tmp_path / 'logs')) == []

@@ -2,9 +2,6 @@
 recorded demonstration along +y, discarded again, with the status line following."""
 import json
 import os
-import shlex
-import shutil
-import subprocess
 import sys
 import time
 
@@ -18,30 +15,11 @@ from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.bags import read_demonstration
 from lfd_ros.ros import qos
 from lfd_ros.ros.conversions import pose_from_msg
+from desktop import Tmux, missing
 from rclpy_harness import ros_session
 
-pytestmark = pytest.mark.skipif(shutil.which('tmux') is None, reason='needs tmux '
+pytestmark = pytest.mark.skipif(bool(missing('tmux')), reason='needs tmux '
                                 '(scripts/ci_system_deps.sh installs it)')
-
-
-class _Tmux:
-    def __init__(self, env, cmd):
-        self.sock = f'lfd_test_{os.getpid()}'
-        self.base = ['tmux', '-L', self.sock]
-        exports = ' '.join(f'{k}={shlex.quote(v)}' for k, v in env.items()
-                           if k.startswith(('ROS_', 'RMW_', 'PATH', 'PYTHON', 'LD_')))
-        subprocess.run(self.base + ['new-session', '-d', '-s', 'kb', '-x', '150', '-y', '20',
-                                    f'env {exports} {cmd}'], check=True)
-
-    def keys(self, *keys):
-        subprocess.run(self.base + ['send-keys', '-t', 'kb', *keys], check=True)
-
-    def screen(self):
-        return subprocess.run(self.base + ['capture-pane', '-p', '-t', 'kb'], check=True,
-                              capture_output=True, text=True).stdout
-
-    def close(self):
-        subprocess.run(self.base + ['kill-server'], capture_output=True)
 
 
 def test_keys_record_a_demonstration_and_discard_it(tmp_path):
@@ -58,7 +36,7 @@ def test_keys_record_a_demonstration_and_discard_it(tmp_path):
         group.start('lfd_teleop')
         group.start('lfd_recorder', params={'demo_dir': str(tmp_path), 'task': 'teach'})
         assert wait_until(lambda: poses and states, 60.0)
-        tmux = _Tmux(group.env, f'{exe} --linear 0.05')
+        tmux = Tmux(group.env, f'{exe} --linear 0.05')
         try:
             assert wait_until(lambda: 'kept 0' in tmux.screen(), 60.0), tmux.screen()
             p0 = poses[-1].copy()

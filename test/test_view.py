@@ -1,13 +1,13 @@
 """lfd_view under Xvfb: the window shows the mirrored arm and follows it; the drag's hand
 target (pure)."""
 import os
-import shutil
 import subprocess
 import time
 
 import numpy as np
 import pytest
 
+from desktop import missing, screenshot, xvfb
 from sim_bridge.nodes.view import drag_intent
 
 
@@ -22,16 +22,7 @@ def test_the_drag_moves_the_hand_target_by_the_drags_offset_within_the_leash():
 _TOOLS = ('Xvfb', 'xwd', 'convert')
 
 
-def _shot(display, path):
-    """The screen as an (h, w, 3) array (xwd | ImageMagick's convert)."""
-    import matplotlib.image as mpimg
-    xwd = subprocess.run(['xwd', '-root', '-silent', '-display', display], check=True,
-                         capture_output=True).stdout
-    subprocess.run(['convert', 'xwd:-', str(path)], input=xwd, check=True)
-    return (mpimg.imread(str(path))[..., :3] * 255.0).astype(float)
-
-
-@pytest.mark.skipif(any(shutil.which(t) is None for t in _TOOLS),
+@pytest.mark.skipif(bool(missing(*_TOOLS)),
                     reason='needs Xvfb, xwd and ImageMagick (scripts/ci_system_deps.sh)')
 def test_the_window_shows_the_arm_and_changes_when_it_moves(tmp_path):
     import json
@@ -42,10 +33,7 @@ def test_the_window_shows_the_arm_and_changes_when_it_moves(tmp_path):
     from lfd_ros.ros import qos
     from lfd_ros.ros.conversions import stamp_to_sec
     from rclpy_harness import ros_session
-    display = f':{50 + os.getpid() % 40}'
-    xvfb = subprocess.Popen(['Xvfb', display, '-screen', '0', '1024x768x24', '-nolisten',
-                             'tcp'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+    with xvfb(base=50) as display:
         with ros_session() as (group, h, _):
             group.env['DISPLAY'] = display
             group.env.pop('MUJOCO_GL', None)
@@ -63,7 +51,7 @@ def test_the_window_shows_the_arm_and_changes_when_it_moves(tmp_path):
             assert wait_until(lambda: 'frames/s' in view.log_text(), 90.0), view.log_text()
             assert wait_until(lambda: clock[0] is not None and states, 30.0)
             time.sleep(1.0)
-            a = _shot(display, tmp_path / 'before.png')
+            a = screenshot(display, tmp_path / 'before.png')
             win = a[:400, :600]              # the window (GLFW: top left, no manager)
             assert win.std() > 20.0, 'the view is blank'
             # move the arm 0.15 m along y (twists paced by the sim's clock)
@@ -79,7 +67,7 @@ def test_the_window_shows_the_arm_and_changes_when_it_moves(tmp_path):
                 time.sleep(0.002)
             assert wait_until(lambda: states and not states[-1]['engaged'], 20.0)
             time.sleep(1.5)                  # a few frames of the new pose
-            b = _shot(display, tmp_path / 'after.png')
+            b = screenshot(display, tmp_path / 'after.png')
             changed = np.abs(b[:400, :600] - win).max(axis=2) > 30.0
             fps = [float(line.split('view: ')[1].split()[0]) for line in
                    view.log_text().splitlines() if 'frames/s' in line]
@@ -87,12 +75,9 @@ def test_the_window_shows_the_arm_and_changes_when_it_moves(tmp_path):
                   f'{fps}')
             assert np.mean(changed) > 0.005, 'the view did not follow the arm'
             assert view.alive()
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
 
 
-@pytest.mark.skipif(any(shutil.which(t) is None for t in _TOOLS + ('xdotool',)),
+@pytest.mark.skipif(bool(missing(*_TOOLS, 'xdotool')),
                     reason='needs Xvfb, xwd, ImageMagick and xdotool '
                     '(scripts/ci_system_deps.sh)')
 def test_a_mouse_drag_guides_the_arm_in_teach_mode_and_the_sensor_reads_no_contact():
@@ -106,14 +91,11 @@ def test_a_mouse_drag_guides_the_arm_in_teach_mode_and_the_sensor_reads_no_conta
     from lfd_ros.ros import qos
     from lfd_ros.ros.conversions import pose_from_msg, stamp_to_sec, wrench_from_msg
     from rclpy_harness import ros_session
-    display = f':{10 + os.getpid() % 40}'
-    xvfb = subprocess.Popen(['Xvfb', display, '-screen', '0', '1024x768x24', '-nolisten',
-                             'tcp'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    env = dict(os.environ, DISPLAY=display)
+    with xvfb(base=10) as display:
+        env = dict(os.environ, DISPLAY=display)
 
-    def xdo(*args):
-        subprocess.run(['xdotool', *map(str, args)], env=env, check=True)
-    try:
+        def xdo(*args):
+            subprocess.run(['xdotool', *map(str, args)], env=env, check=True)
         with ros_session() as (group, h, _):
             group.env['DISPLAY'] = display
             group.env.pop('MUJOCO_GL', None)
@@ -164,6 +146,3 @@ def test_a_mouse_drag_guides_the_arm_in_teach_mode_and_the_sensor_reads_no_conta
                   f'F/T mean |F| {np.linalg.norm(f, axis=1).mean():.3f} N')
             assert True in engaged and '(dragging)' in view.log_text()
             assert np.linalg.norm(f.mean(axis=0)) < 0.1
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)

@@ -11,7 +11,7 @@ the workflow's services: ``recorder/start`` / ``recorder/stop``, ``recorder/disc
 off first, and back on at the next motion key; playing needs lfd_controller and
 lfd_playback running). The status line shows the recorder's state and its kept
 demonstrations (``recorder/state``), the speed, the frame, |F| at the F/T sensor
-(``ft_sensor/wrench``) and the last service answer. The key map
+(``ft_sensor/wrench``) and the last service answer (numbered: #n). The key map
 (:func:`lfd_ros.core.teleop.key_help`) is printed on start.
 """
 import argparse
@@ -51,6 +51,7 @@ class _Ros:
         self.recorder = {}
         self.force = float('nan')
         self.answer = ''
+        self.calls = 0      # numbers the answers: a repeated one shows as new
 
         def on_state(msg):
             try:
@@ -80,17 +81,19 @@ class _Ros:
 
     def call(self, key):
         cli = self.clients[key]
+        self.calls += 1
+        tag = f'#{self.calls} {SERVICES[key]}'
         if not cli.service_is_ready():
-            self.answer = f'{SERVICES[key]}: no such service (is its node running?)'
+            self.answer = f'{tag}: no such service (is its node running?)'
             return
-        self.answer = f'{SERVICES[key]} ...'
+        self.answer = f'{tag} ...'
 
         def done(fut):
             try:
                 r = fut.result()
-                self.answer = f"{SERVICES[key]}: {'ok' if r.success else 'refused'}: {r.message}"
+                self.answer = f"{tag}: {'ok' if r.success else 'refused'}: {r.message}"
             except Exception as exc:  # noqa: BLE001 - shown to the person, not raised
-                self.answer = f'{SERVICES[key]}: {exc}'
+                self.answer = f'{tag}: {exc}'
         cli.call_async(self.Trigger.Request()).add_done_callback(done)
 
     def teach_mode(self, on):
