@@ -16,6 +16,9 @@ playback:
     goal: []
     # duration tau of the reproduction [s]; 0 = the learned one
     duration: 0.0
+    # lfd/live_markers (desired pose, stiffness ellipsoid, force) per second of the
+    # node clock [Hz]; 0 = none
+    markers_rate: 10.0
     # stiffness over time: K_var from sigma by (27); K_min, K_max, K_const: a constant
     # level (the Table 1 comparison)
     stiffness_profile: K_var

@@ -30,6 +30,17 @@ teleop:
     max_lead: 0.05
     # and by at most [rad]
     max_lead_rot: 0.3
+    # joy: axes (indices into Joy.axes) of vx, vy, vz; -1 = none
+    joy_linear_axes: [1, 0, 4]
+    # joy: axes of wx, wy, wz; -1 = none
+    joy_angular_axes: [-1, -1, 3]
+    # joy: speed at full deflection [m/s] (negative flips the axes)
+    joy_scale_linear: 0.1
+    # joy: angular speed at full deflection [rad/s]
+    joy_scale_angular: 0.5
+    # joy: the button that must be held for the stick to move the hand (the deadman);
+    # -1 = none
+    joy_enable_button: 0
     # the intent is stamped at most this far ahead of the newest franka/ee_pose [s,
     # simulated time]
     lead: 0.02

@@ -95,7 +95,7 @@ def test_learn_service_model_path_busy_and_missing_dir(tmp_path, ros):
     # the markers (latched): each stiffness ellipsoid's axes and radii are K's from the
     # model file, K a_i = (5 N / r_i) a_i, to 1e-9
     from visualization_msgs.msg import MarkerArray
-    from lfd_ros.core import quaternion as Q
+    from marker_check import ellipsoid_checked_axes
     markers = h.collect(MarkerArray, '/lfd/markers', qos.LATCHED)
     assert wait_until(lambda: len(markers) >= 1, 10.0)
     k6 = model.stiffness_matrices(model.sigma, 'K_var', model.covariance)
@@ -105,14 +105,7 @@ def test_learn_service_model_path_busy_and_missing_dir(tmp_path, ros):
     for m in ellipsoids:
         c = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
         k = int(np.argmin(np.linalg.norm(model.mean.position - c, axis=1)))
-        o = m.pose.orientation
-        axes = Q.matrix_from_quat(np.array([o.w, o.x, o.y, o.z]))
-        radii = np.array([m.scale.x, m.scale.y, m.scale.z]) / 2.0
-        for i in range(3):
-            if 0.002 < radii[i] < 0.1:
-                np.testing.assert_allclose(k6[k, :3, :3] @ axes[:, i],
-                                           5.0 / radii[i] * axes[:, i], atol=1e-9)
-                checked += 1
+        checked += ellipsoid_checked_axes(m, k6[k, :3, :3])
     assert checked > 2 * len(ellipsoids)
 
     # missing demo directory: clear message, node stays up and learns again afterwards

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 from lfd_ros.ros import qos
 from lfd_ros.core import quaternion as Q
@@ -25,6 +26,7 @@ from lfd_ros.io.params import default_params
 from lfd_ros.ros.conversions import fill_pose_msg
 from lfd_ros.core.synthetic import watering_demonstrations
 
+from marker_check import ellipsoid_checked_axes
 from rclpy_harness import ros_session, NS, FakeSim, wait_log
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
@@ -175,6 +177,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     sim = FakeSim(h, pose_fn=lambda t: start).start()
     sims.append(sim)
     sp = _Setpoints(h)
+    live = h.collect(MarkerArray, '/lfd/live_markers', qos.INPUT)
     duration, hold = 3.0, 1.0
     node = _start_playback(group, h, model_path, goal=_ros_pose(*goal), duration=duration,
                            hold_after=hold, stiffness_mode='K_var', start_from_current=True)
@@ -208,6 +211,27 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     np.testing.assert_allclose(got[0, :3], start[0], atol=1e-12)
     assert np.ptp(got[:, 13]) > 50.0 and np.ptp(got[:, 7]) > 2.0 and got[:, 7].min() > 1.0
     assert [list(m.data) for _, m in sp.selection][-1] == [1.0] + [0.0] * 5  # drawing S
+    # the live markers (10 Hz of the clock): each on a setpoint of its stamp, the
+    # ellipsoid that setpoint's K, the arrow its force (0.01 m/N)
+    by_stamp = {round(float(r[0]) * NS): r for r in np.column_stack([ks / RATE, got])}
+    t_first = min(m.header.stamp.sec * NS + m.header.stamp.nanosec for _, m in sp.pose)
+    assert len(live) >= 0.5 * (duration + hold) * 10.0, len(live)
+    matched = 0
+    for _, arr in live:
+        by = {(m.ns, m.id): m for m in arr.markers}
+        ell = by['desired_stiffness', 0]
+        t_ns = ell.header.stamp.sec * NS + ell.header.stamp.nanosec - t_first
+        row = by_stamp.get(t_ns)
+        if row is None:                       # a setpoint this test's reader lost
+            continue
+        matched += 1
+        np.testing.assert_allclose([ell.pose.position.x, ell.pose.position.y,
+                                    ell.pose.position.z], row[1:4], atol=1e-12)
+        ellipsoid_checked_axes(ell, np.diag(row[14:17]))
+        tail, tip = ([pt.x, pt.y, pt.z] for pt in by['desired_force', 0].points)
+        np.testing.assert_allclose(np.subtract(tip, tail), 0.01 * row[8:11], atol=1e-12)
+    print(f'live markers: {len(live)}, {matched} on a received setpoint')
+    assert matched >= 0.5 * len(live)
 
     # a constant stiffness mode, learned goal, shorter duration: still the CSV
     sp.clear()

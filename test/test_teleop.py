@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from lfd_ros.core import quaternion as Q
-from lfd_ros.core.teleop import TeleopLimits, TwistHand, clamp_twist
+from lfd_ros.core.teleop import JoyMap, TeleopLimits, TwistHand, clamp_twist
 
 P0 = np.array([0.4, 0.1, 0.5])
 Q0 = np.array([0.0, 1.0, 0.0, 0.0])     # the TCP pointing down (w, x, y, z)
@@ -125,3 +125,21 @@ def test_keyboard_twist_holds_a_key_until_its_repeats_stop():
     # every axis has both signs, and no key is both a motion and an action
     assert sorted(MOTION_KEYS.values()) == [(a, s) for a in range(6) for s in (-1, 1)]
     assert not set(MOTION_KEYS) & set(ACTION_KEYS)
+
+
+def test_the_gamepad_map_scales_its_axes_and_sends_nothing_without_the_enable_button():
+    joy = JoyMap(linear_axes=(1, 0, 4), angular_axes=(-1, -1, 3), scale_linear=0.1,
+                 scale_angular=0.5, enable_button=0)
+    axes = [0.5, -1.0, 0.0, 0.2, 0.25, 0.0]
+    lin, ang = joy.twist(axes, [1, 0])
+    np.testing.assert_allclose(lin, [-0.1, 0.05, 0.025])      # axis 1, axis 0, axis 4
+    np.testing.assert_allclose(ang, [0.0, 0.0, 0.1])          # axis 3 only
+    assert joy.twist(axes, [0, 1]) is None                    # enable released
+    assert JoyMap(enable_button=-1).twist(axes, []) is not None
+    with pytest.raises(ValueError, match='axes has 3 entries: the linear axis z maps to '
+                                         'index 4'):
+        joy.twist(axes[:3], [1])
+    with pytest.raises(ValueError, match='buttons has 0 entries: enable_button 0'):
+        joy.twist(axes, [])
+    with pytest.raises(ValueError, match='non-finite'):
+        joy.twist([float('nan')] * 6, [1])

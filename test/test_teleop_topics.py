@@ -9,6 +9,7 @@ import pytest
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 
 from lfd_ros.core import quaternion as Q
@@ -35,6 +36,7 @@ class _Rig:
         h.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
         self.pub = h.node.create_publisher(TwistStamped, '/teleop/twist', qos.INPUT)
         self.pub_hand = h.node.create_publisher(WrenchStamped, '/sim/hand_wrench', qos.INPUT)
+        self.pub_joy = h.node.create_publisher(Joy, '/joy', qos.INPUT)
 
     def _on_pose(self, msg):
         p, q = pose_from_msg(msg)
@@ -59,16 +61,23 @@ class _Rig:
         m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(v) for v in ang)
         self.pub.publish(m)
 
-    def stream(self, lin, seconds, frame='base', rate=50.0):
-        """Twists at ``rate`` for ``seconds``, both on the sim's clock (the newest pose's
-        stamp): a sim slower than real time under load gets them all the same."""
+    def joy(self, axes, buttons):
+        self.pub_joy.publish(Joy(axes=[float(a) for a in axes], buttons=list(buttons)))
+
+    def stream(self, lin, seconds, frame='base', rate=50.0, send=None):
+        """Twists (or ``send()``) at ``rate`` for ``seconds``, both on the sim's clock (the
+        newest pose's stamp): a sim slower than real time under load gets them all the
+        same."""
         t0 = self.t_sim
         k = 0
         deadline = time.monotonic() + 30.0 * seconds
         while k < round(seconds * rate):
             assert time.monotonic() < deadline, 'the simulation did not follow the twists'
             if self.t_sim >= t0 + k / rate:
-                self.twist(lin, frame=frame)
+                if send is None:
+                    self.twist(lin, frame=frame)
+                else:
+                    send()
                 k += 1
             time.sleep(0.001)
 
@@ -97,7 +106,7 @@ class _Rig:
             return min(self.poses, key=lambda r: abs(r[0] - t))
 
 
-def test_twists_move_the_tcp_along_base_y_and_along_the_tool_axis():
+def test_twists_move_the_tcp_along_base_y_and_along_the_tool_axis_and_a_gamepad_too():
     with ros_session() as (group, h, _):
         rig = _Rig(h)
         group.start('lfd_sim', params={'scene': 'empty', 'mode': 'lockstep',
@@ -148,3 +157,19 @@ def test_twists_move_the_tcp_along_base_y_and_along_the_tool_axis():
         # /clock paces the twists, and on a busy machine it lags: 61 mm seen once)
         assert np.linalg.norm(d) == pytest.approx(0.05, rel=0.3)
         assert np.degrees(np.arccos(d @ axis / np.linalg.norm(d))) < 5.0
+
+        # a gamepad (sensor_msgs/Joy, joy_node's Xbox layout): left stick fully left is
+        # +y at joy_scale_linear (0.1 m/s), only while button 0 is held
+        n_twists = rig.states[-1]['twists']
+        axes = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        rig.joy(axes, [0] * 8)                                   # not enabled: nothing
+        rig.joy(axes[:3], [1] * 8)                               # too few axes: refused
+        assert wait_until(lambda: rig.states[-1]['rejected_twists'] == 4, 10.0), rig.states[-1]
+        assert rig.states[-1]['twists'] == n_twists
+        _, p3, _ = rig.latest()
+        rig.stream(None, 1.0, send=lambda: rig.joy(axes, [1] + [0] * 7))
+        _, (_, p4, _) = rig.settle()
+        d = p4 - p3
+        print(f'joy: moved {d * 1e3} mm')
+        assert d[1] == pytest.approx(0.1 * (1.0 + 0.1), rel=0.10)    # + the twist_hold
+        assert np.hypot(d[0], d[2]) < 0.005

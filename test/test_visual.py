@@ -6,10 +6,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lfd_ros.core import quaternion as Q
-from lfd_ros.core.visual import model_shapes, stiffness_ellipsoid
+from lfd_ros.core.visual import model_shapes, setpoint_shapes, stiffness_ellipsoid
 from lfd_ros.io.model_file import LfDModel
 from lfd_ros.pipeline import learn
 from lfd_ros.ros.markers import marker_array
+from marker_check import ellipsoid_checked_axes
 from test_constraint_frame import contact_demo
 
 
@@ -51,18 +52,7 @@ def test_markers_from_the_topic_bytes_match_the_models_stiffness(model):
         c = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
         k = int(np.argmin(np.linalg.norm(pos - c, axis=1)))     # the sample it sits on
         assert np.linalg.norm(pos[k] - c) < 1e-12
-        o = m.pose.orientation
-        axes = Q.matrix_from_quat(np.array([o.w, o.x, o.y, o.z]))
-        radii = np.array([m.scale.x, m.scale.y, m.scale.z]) / 2.0
-        lam = np.linalg.eigvalsh(k6[k, :3, :3])
-        for i in range(3):
-            # K a_i = (5 N / r_i) a_i where the radius is not clipped
-            if 0.002 < radii[i] < 0.1:
-                np.testing.assert_allclose(k6[k, :3, :3] @ axes[:, i],
-                                           5.0 / radii[i] * axes[:, i], atol=1e-9)
-                checked += 1
-        assert np.allclose(np.sort(np.clip(5.0 / lam, 0.002, 0.1)), np.sort(radii),
-                           atol=1e-12)
+        checked += ellipsoid_checked_axes(m, k6[k, :3, :3])
     assert checked >= len(by_ns['stiffness'])
     # the mean path and sigma
     line = by_ns['mean'][0]
@@ -76,3 +66,27 @@ def test_markers_from_the_topic_bytes_match_the_models_stiffness(model):
         k = int(np.argmin(np.linalg.norm(pos - tail, axis=1)))
         tip = np.array([m.points[1].x, m.points[1].y, m.points[1].z])
         np.testing.assert_allclose(tip - tail, 0.01 * model.mean.wrench[k, :3], atol=1e-12)
+
+
+def test_a_live_setpoint_draws_its_axes_its_stiffness_and_its_force():
+    from builtin_interfaces.msg import Time
+    p = np.array([0.4, -0.1, 0.3])
+    q = Q.normalize(np.array([0.9, 0.1, -0.3, 0.2]))
+    rot = Q.matrix_from_quat(q)
+    k3 = rot @ np.diag([300.0, 800.0, 150.0]) @ rot.T       # a full K, tilted axes
+    msg = deserialize_message(serialize_message(marker_array(
+        setpoint_shapes(p, q, k3, [0.0, 0.0, -4.0]), 'base', Time(sec=1), clear=False)),
+        MarkerArray)
+    by = {(m.ns, m.id): m for m in msg.markers}
+    assert sorted(by) == [('desired', 0), ('desired', 1), ('desired', 2),
+                          ('desired_force', 0), ('desired_stiffness', 0)]
+    for a in range(3):                  # the desired pose's axes, 0.06 m long
+        tail, tip = ([pt.x, pt.y, pt.z] for pt in by['desired', a].points)
+        np.testing.assert_allclose(tail, p, atol=1e-15)
+        np.testing.assert_allclose(np.subtract(tip, tail), 0.06 * rot[:, a], atol=1e-12)
+    tail, tip = ([pt.x, pt.y, pt.z] for pt in by['desired_force', 0].points)
+    np.testing.assert_allclose(np.subtract(tip, tail), [0.0, 0.0, -0.04], atol=1e-15)
+    ell = by['desired_stiffness', 0]
+    np.testing.assert_allclose([ell.pose.position.x, ell.pose.position.y,
+                                ell.pose.position.z], p, atol=1e-15)
+    assert ellipsoid_checked_axes(ell, k3) == 3             # 5 N / lambda: none clipped

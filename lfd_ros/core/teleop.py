@@ -26,7 +26,7 @@ import numpy as np
 
 from lfd_ros.core import quaternion as Q
 
-__all__ = ['TeleopLimits', 'TwistHand', 'clamp_twist']
+__all__ = ['JoyMap', 'TeleopLimits', 'TwistHand', 'clamp_twist']
 
 
 @dataclass
@@ -147,6 +147,48 @@ class TwistHand:
         if a > lim.max_lead_rot:
             self.quaternion = Q.normalize(Q.multiply(
                 Q.quat_from_rotvec(r * (lim.max_lead_rot / a)), q))
+
+
+# ------------------------------------------------------------------------ a gamepad
+@dataclass
+class JoyMap:
+    """A gamepad's ``sensor_msgs/Joy`` as a twist, as ``teleop_twist_joy`` maps it: each
+    twist component is one axis (index into ``axes``; -1: none) times its scale at full
+    deflection, and only while the enable button is held (the deadman: let go of it and
+    no twist is sent, so the hand lets go). The defaults suit an Xbox-style pad in
+    joy_node's layout: left stick x / y, right stick z / yaw, button 0 (A) enables."""
+    linear_axes: tuple = (1, 0, 4)       #: axes of vx, vy, vz
+    angular_axes: tuple = (-1, -1, 3)    #: axes of wx, wy, wz
+    scale_linear: float = 0.1            #: [m/s] at full deflection
+    scale_angular: float = 0.5           #: [rad/s] at full deflection
+    enable_button: int = 0               #: held: the twist moves the hand (-1: always)
+
+    def twist(self, axes, buttons):
+        """(linear, angular) for one Joy message, or None while the enable button is not
+        held; ValueError naming the field when an index is out of the message's range
+        or an axis is not finite."""
+        b = self.enable_button
+        if b >= 0:
+            if b >= len(buttons):
+                raise ValueError(f'buttons has {len(buttons)} entries: enable_button {b} '
+                                 'is not among them')
+            if not buttons[b]:
+                return None
+        out = []
+        for name, idx, scale in (('linear', self.linear_axes, self.scale_linear),
+                                 ('angular', self.angular_axes, self.scale_angular)):
+            v = np.zeros(3)
+            for k, a in enumerate(idx):
+                if a < 0:
+                    continue
+                if a >= len(axes):
+                    raise ValueError(f'axes has {len(axes)} entries: the {name} axis '
+                                     f'{"xyz"[k]} maps to index {a}')
+                v[k] = float(axes[a]) * scale
+            if not np.isfinite(v).all():
+                raise ValueError(f'axes: non-finite value in the {name} axes {v.tolist()}')
+            out.append(v)
+        return out[0], out[1]
 
 
 # ------------------------------------------------------------------------ the keyboard

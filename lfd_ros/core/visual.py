@@ -14,6 +14,9 @@ conversion to ``visualization_msgs/MarkerArray`` is ``lfd_ros.ros.markers``):
 * ``frame`` -- the identified constraint frames (three axis arrows), when the model has
   them.
 
+:func:`setpoint_shapes` draws one setpoint live (lfd_playback's ``lfd/live_markers``):
+the desired pose as three axis arrows, its stiffness ellipsoid, the desired force.
+
 Pure numpy (no rclpy).
 """
 from dataclasses import dataclass
@@ -22,12 +25,15 @@ import numpy as np
 
 from lfd_ros.core import quaternion as Q
 
-__all__ = ['Shape', 'stiffness_ellipsoid', 'model_shapes']
+__all__ = ['Shape', 'stiffness_ellipsoid', 'model_shapes', 'setpoint_shapes']
 
 #: colours (r, g, b, a) per namespace
 COLORS = {'mean': (0.1, 0.4, 1.0, 1.0), 'sigma': (0.3, 0.6, 1.0, 0.25),
           'stiffness': (1.0, 0.5, 0.0, 0.5), 'force': (0.9, 0.1, 0.1, 1.0),
-          'frame': (0.2, 0.8, 0.2, 1.0)}
+          'frame': (0.2, 0.8, 0.2, 1.0), 'desired_stiffness': (1.0, 0.5, 0.0, 0.35),
+          'desired_force': (0.9, 0.1, 0.1, 1.0)}
+#: the desired pose's axis arrows: x red, y green, z blue
+AXIS_COLORS = ((1.0, 0.0, 0.0, 1.0), (0.0, 0.8, 0.0, 1.0), (0.0, 0.2, 1.0, 1.0))
 
 
 @dataclass
@@ -92,4 +98,27 @@ def model_shapes(model, every=0.25, ellipsoid_scale=5.0, force_scale=0.01):
                                     size=np.array([0.003, 0.006, 0.008]),
                                     points=np.array([pos[k], pos[k] + 0.04 * rot[:, a]]),
                                     color=COLORS['frame']))
+    return shapes
+
+
+def setpoint_shapes(position, quaternion, k3, force, ellipsoid_scale=5.0, force_scale=0.01,
+                    axis_length=0.06):
+    """Shapes of one setpoint: position [m] and quaternion (w, x, y, z) as three axis
+    arrows of ``axis_length`` [m] (ns ``desired``, ids 0-2), the 3x3 translational
+    stiffness ``k3`` [N/m] as its ellipsoid (``desired_stiffness``), the force [N] as an
+    arrow of ``force_scale`` m per N from the position (``desired_force``; zero length
+    when no force is desired). The same ids every time: each publication replaces the
+    last one's markers."""
+    p = np.asarray(position, dtype=float)
+    rot = Q.matrix_from_quat(np.asarray(quaternion, dtype=float))
+    shapes = [Shape('desired', a, 'arrow', size=np.array([0.004, 0.008, 0.01]),
+                    points=np.array([p, p + axis_length * rot[:, a]]), color=AXIS_COLORS[a])
+              for a in range(3)]
+    q, r = stiffness_ellipsoid(k3, ellipsoid_scale)
+    shapes.append(Shape('desired_stiffness', 0, 'sphere', p.copy(), q, 2.0 * r,
+                        color=COLORS['desired_stiffness']))
+    f = np.asarray(force, dtype=float).reshape(3)
+    shapes.append(Shape('desired_force', 0, 'arrow', size=np.array([0.004, 0.008, 0.01]),
+                        points=np.array([p, p + force_scale * f]),
+                        color=COLORS['desired_force']))
     return shapes

@@ -96,6 +96,12 @@ a person who holds the arm back pauses the reference and on release it goes on f
 there. The state is ``held`` while that rate is below ``phase_stop.held_below``; the
 motion ends when the DMP's time reaches ``tau + hold_after``; ``/lfd/playback/stats``
 (std_msgs/String, JSON, latched, at the end of a motion) has the held time [s].
+
+Live markers for RViz / Foxglove (``markers_rate`` > 0): ``/lfd/live_markers``
+(visualization_msgs/MarkerArray, frame ``frame_id``) every ``rate / markers_rate``
+setpoints -- the desired pose as axis arrows, the stiffness ellipsoid of its K (axes
+K's eigenvectors, radii 5 N / lambda: long where compliant) and the desired force
+(:func:`lfd_ros.core.visual.setpoint_shapes`), in base axes, before any crisp conversion.
 """
 import collections
 import json
@@ -112,10 +118,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.time import Time
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from lfd_ros.core import quaternion as Q
 from lfd_ros.core.dmp import tracking_error
 from lfd_ros.core.constraint_frame import frames_from_profile
+from lfd_ros.core.visual import setpoint_shapes
 from lfd_ros.core.task_frame import TaskFrameMap, demonstrated_surface_pose
 from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
                                         CRISP_MAX_TRANSLATIONAL, crisp_stiffness, crisp_wrench)
@@ -123,6 +131,7 @@ from lfd_ros.ros import qos
 from lfd_ros.io.model_file import STIFFNESS_MODES, LfDModel, ModelError
 from lfd_ros.ros.conversions import (LatestPose, fill_pose_msg, fill_wrench_msg,
                                      pose_from_msg, pose_from_ros_list)
+from lfd_ros.ros.markers import marker_array
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
@@ -148,6 +157,9 @@ PARAMS = {
                       'learned goal', type='double_array', size=(0, 7)),
     'duration': ParamSpec(0.0, 'duration tau of the reproduction [s]; 0 = the learned one',
                           0.0, 3600.0),
+    'markers_rate': ParamSpec(10.0, 'lfd/live_markers (desired pose, stiffness ellipsoid, '
+                              'force) per second of the node clock [Hz]; 0 = none', 0.0,
+                              100.0),
     'stiffness_profile': ParamSpec('K_var', 'stiffness over time: K_var from sigma by '
                                    '(27); K_min, K_max, K_const: a constant level (the '
                                    'Table 1 comparison)', choices=STIFFNESS_MODES),
@@ -281,6 +293,7 @@ class Playback(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._pub_sel = self.create_publisher(Float64MultiArray, 'lfd/selection', qos.LATCHED)
         self._pub_state = self.create_publisher(String, 'lfd/playback/state', qos.LATCHED)
+        self._pub_markers = self.create_publisher(MarkerArray, 'lfd/live_markers', qos.INPUT)
         self._pub_stats = self.create_publisher(String, 'lfd/playback/stats', qos.LATCHED)
         self._current_stamp_ns = None   # header stamp of the latest franka/ee_pose [ns]
         # serialized (raw): the 1 kHz stream is only kept as the latest pose here, a
@@ -485,6 +498,8 @@ class Playback(Node):
         if self._run.alpha_err > 0.0:     # the end is on the DMP's time, not the clock's
             self._run.k_end = sys.maxsize
         self._run.frame_mode = p['constraint_frame']
+        if p['markers_rate'] > 0.0:
+            self._run.markers_every = max(1, round(rate / p['markers_rate']))
         if p['constraint_frame'] == 'identified':   # until the first contact: its frame
             self._run.frame = model.constraint_frames().quaternion[0]
         self._publish(stepper.output())
@@ -636,6 +651,11 @@ class Playback(Node):
             k = run.model.stiffness_profile(sg, run.mode)[0]
         if not tf.is_identity:
             k = tf.stiffness(k)
+        if run.markers_every and run.k % run.markers_every == 0 and \
+                self._pub_markers.get_subscription_count():
+            k3 = (np.diag(k) if k.ndim == 1 else k.reshape(6, 6))[:3, :3]
+            self._pub_markers.publish(marker_array(
+                setpoint_shapes(pos, quat, k3, w[:3]), frame, stamp, clear=False))
         c = run.crisp
         if c:
             rot = Q.matrix_from_quat(quat) if c['local'] else None
@@ -690,6 +710,7 @@ class _Run:
         self.map = TaskFrameMap.identity()   # the surface map of this start
         self.frame_mode = 'base'
         self.frame = None                    # the held identified frame (wxyz)
+        self.markers_every = 0               # lfd/live_markers every this many setpoints
         self.t_end = t_end                   # DMP time of the end [s]
         self.alpha_err = 0.0                 # phase stopping [1/m^2] (0: off)
         self.sent = collections.deque(maxlen=256)   # (stamp ns, position, quaternion)

@@ -3,8 +3,8 @@
     lfd_sim --ros-args -p teach_mode:=true &
     lfd_teleop &
     # then twists: ros2 run teleop_twist_keyboard teleop_twist_keyboard (cmd_vel, Twist),
-    # spacenav (remap cmd_vel:=spacenav/twist), lfd_teleop_keyboard, or TwistStamped on
-    # teleop/twist in frame base or tcp
+    # spacenav (remap cmd_vel:=spacenav/twist), lfd_teleop_keyboard, TwistStamped on
+    # teleop/twist in frame base or tcp, or a gamepad: ros2 run joy joy_node (joy)
 
 Twists move a virtual hand: :class:`lfd_ros.core.teleop.TwistHand` integrates them into a
 target pose (speeds scaled down to ``max_linear`` / ``max_angular``, refused above
@@ -18,8 +18,10 @@ the hand lets go (``hand/engaged`` false); the next twist grips at the measured 
 
 Inputs: ``teleop/twist`` (geometry_msgs/TwistStamped; ``header.frame_id`` ``base`` /
 ``base_frame`` or ``tcp`` / ``tcp_frame``, empty: ``twist_frame``) and ``cmd_vel``
-(geometry_msgs/Twist, in ``twist_frame``), both remappable; ``franka/ee_pose`` (the
-measured TCP pose). The intent is stamped on the sim's clock: it advances with the wall clock, but stays
+(geometry_msgs/Twist, in ``twist_frame``), ``joy`` (sensor_msgs/Joy, from ``joy_node``:
+:class:`lfd_ros.core.teleop.JoyMap` -- ``joy_linear_axes`` / ``joy_angular_axes`` scaled
+by ``joy_scale_*``, only while ``joy_enable_button`` is held, in ``twist_frame``), all
+remappable; ``franka/ee_pose`` (the measured TCP pose). The intent is stamped on the sim's clock: it advances with the wall clock, but stays
 within ``lead`` ahead of the newest pose stamp, so in lockstep teach mode the sim steps
 at the wall clock's pace (as long as it can) and in realtime mode it takes the newest
 intent; the twists' hold and deadman count on that clock.
@@ -34,9 +36,10 @@ import time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from sensor_msgs.msg import Joy
 from std_msgs.msg import Bool, String
 
-from lfd_ros.core.teleop import TeleopLimits, TwistHand
+from lfd_ros.core.teleop import JoyMap, TeleopLimits, TwistHand
 from lfd_ros.ros import qos
 from lfd_ros.ros.conversions import LatestPose, fill_pose_msg
 from lfd_ros.ros.node import run_node
@@ -47,6 +50,7 @@ __all__ = ['TeleopNode', 'main', 'PARAMS', 'NODE']
 NODE = 'teleop'
 _NS = 1_000_000_000
 _LIM = TeleopLimits()
+_JOY = JoyMap()
 
 PARAMS = {
     'rate': ParamSpec(100.0, "rate of the hand's intent stream [Hz]", 10.0, 1000.0),
@@ -67,6 +71,17 @@ PARAMS = {
     'max_lead': ParamSpec(_LIM.max_lead, 'the target leads the measured TCP by at most '
                           '[m]', 0.0, 1.0),
     'max_lead_rot': ParamSpec(_LIM.max_lead_rot, 'and by at most [rad]', 0.0, 3.2),
+    'joy_linear_axes': ParamSpec(list(_JOY.linear_axes), 'joy: axes (indices into '
+                                 'Joy.axes) of vx, vy, vz; -1 = none', -1, 63, size=3),
+    'joy_angular_axes': ParamSpec(list(_JOY.angular_axes), 'joy: axes of wx, wy, wz; -1 = '
+                                  'none', -1, 63, size=3),
+    'joy_scale_linear': ParamSpec(_JOY.scale_linear, 'joy: speed at full deflection [m/s] '
+                                  '(negative flips the axes)', -2.0, 2.0),
+    'joy_scale_angular': ParamSpec(_JOY.scale_angular, 'joy: angular speed at full '
+                                   'deflection [rad/s]', -5.0, 5.0),
+    'joy_enable_button': ParamSpec(_JOY.enable_button, 'joy: the button that must be held '
+                                   'for the stick to move the hand (the deadman); -1 = none',
+                                   -1, 63),
     'lead': ParamSpec(0.02, 'the intent is stamped at most this far ahead of the newest '
                       'franka/ee_pose [s, simulated time]', 0.0, 1.0),
 }
@@ -78,6 +93,9 @@ class TeleopNode(Node):
         p = self.p = declare_parameters(self, PARAMS)
         limits = TeleopLimits(**{k: p[k] for k in TeleopLimits.__dataclass_fields__})
         self.hand = TwistHand(limits)
+        self.joy = JoyMap(tuple(p['joy_linear_axes']), tuple(p['joy_angular_axes']),
+                          p['joy_scale_linear'], p['joy_scale_angular'],
+                          p['joy_enable_button'])
         self._tcp_names = {'tcp', p['tcp_frame']}
         self._base_names = {'base', p['base_frame']}
         self._pose = None            # (position, quaternion, stamp ns) of the newest pose
@@ -95,6 +113,7 @@ class TeleopNode(Node):
         self.create_subscription(TwistStamped, 'teleop/twist', self._on_twist_stamped,
                                  qos.INPUT)
         self.create_subscription(Twist, 'cmd_vel', self._on_twist, qos.INPUT)
+        self.create_subscription(Joy, 'joy', self._on_joy, qos.INPUT)
         # serialized: a 1 kHz stream of which only the newest pose is kept
         self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
                                  raw=True)
@@ -106,7 +125,8 @@ class TeleopNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_state()
         self.get_logger().info(
-            f"ready: teleop/twist (TwistStamped) + cmd_vel (Twist, {p['twist_frame']} frame) "
+            f"ready: teleop/twist (TwistStamped) + cmd_vel (Twist) + joy (Joy, button "
+            f"{p['joy_enable_button']} enables; {p['twist_frame']} frame) "
             f"-> hand/* at {p['rate']:g} Hz; speed <= {p['max_linear']:g} m/s, "
             f"{p['max_angular']:g} rad/s; deadman {p['deadman']:g} s")
 
@@ -134,9 +154,21 @@ class TeleopNode(Node):
     def _on_twist(self, msg):
         self._command('cmd_vel', msg, self.p['twist_frame'] == 'tcp')
 
+    def _on_joy(self, msg):
+        try:
+            twist = self.joy.twist(msg.axes, msg.buttons)
+        except ValueError as exc:
+            self.hand.counts['rejected_twists'] += 1
+            self._refused('joy', str(exc))
+            return
+        if twist is not None:                 # enable button released: nothing sent
+            self._apply('joy', twist[0], twist[1], self.p['twist_frame'] == 'tcp')
+
     def _command(self, topic, twist, in_tcp):
-        lin = (twist.linear.x, twist.linear.y, twist.linear.z)
-        ang = (twist.angular.x, twist.angular.y, twist.angular.z)
+        self._apply(topic, (twist.linear.x, twist.linear.y, twist.linear.z),
+                    (twist.angular.x, twist.angular.y, twist.angular.z), in_tcp)
+
+    def _apply(self, topic, lin, ang, in_tcp):
         t = (self._t_int_ns or 0) / _NS     # on the intent's clock (see _tick)
         try:
             self.hand.command(t, lin, ang, in_tcp)

@@ -9,13 +9,14 @@ __all__ = ['marker_array']
 _KINDS = {'line': Marker.LINE_STRIP, 'sphere': Marker.SPHERE, 'arrow': Marker.ARROW}
 
 
-def marker_array(shapes, frame_id, stamp):
-    """A MarkerArray (frame ``frame_id``, header ``stamp``): first a DELETEALL, so a new
-    model's markers replace the old ones, then one marker per shape."""
+def marker_array(shapes, frame_id, stamp, clear=True):
+    """A MarkerArray (frame ``frame_id``, header ``stamp``): with ``clear`` first a
+    DELETEALL, so a new model's markers replace the old ones, then one marker per shape."""
     out = MarkerArray()
-    clear = Marker()
-    clear.action = Marker.DELETEALL
-    out.markers.append(clear)
+    if clear:
+        m = Marker()
+        m.action = Marker.DELETEALL
+        out.markers.append(m)
     for s in shapes:
         m = Marker()
         m.header.frame_id = frame_id
