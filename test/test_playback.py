@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
@@ -178,6 +179,7 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
     sims.append(sim)
     sp = _Setpoints(h)
     live = h.collect(MarkerArray, '/lfd/live_markers', qos.INPUT)
+    paths = h.collect(Path, '/lfd/mean_path', qos.LATCHED)
     duration, hold = 3.0, 1.0
     node = _start_playback(group, h, model_path, goal=_ros_pose(*goal), duration=duration,
                            hold_after=hold, stiffness_mode='K_var', start_from_current=True)
@@ -232,6 +234,11 @@ def test_setpoints_equal_rollout_csv(pressing_model_path, tmp_path, ros):
         np.testing.assert_allclose(np.subtract(tip, tail), 0.01 * row[8:11], atol=1e-12)
     print(f'live markers: {len(live)}, {matched} on a received setpoint')
     assert matched >= 0.5 * len(live)
+    # the learned mean path, latched at the start (the view draws it while the model plays)
+    assert len(paths) == 1
+    got_path = np.array([[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]
+                         for ps in paths[0][1].poses])
+    np.testing.assert_allclose(got_path, model.mean.position, atol=1e-15)
 
     # a constant stiffness mode, learned goal, shorter duration: still the CSV
     sp.clear()

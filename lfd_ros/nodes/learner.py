@@ -31,7 +31,6 @@ import time
 
 from nav_msgs.msg import Path
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.duration import Duration
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -41,13 +40,12 @@ from lfd_ros.io.bags import DemoBagError
 from lfd_ros.io.model_file import LfDModel, ModelError
 from lfd_ros.core.learning import JOB_PARAMS, LEARNER_PARAMS, LEARNING_PARAMS
 from lfd_ros.core.visual import model_shapes
-from lfd_ros.ros.conversions import fill_pose_msg
-from lfd_ros.ros.markers import marker_array
+from lfd_ros.ros.markers import marker_array, path_msg
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import declare_parameters, read_parameters
 from lfd_ros.pipeline import learn_from_paths
 
-__all__ = ['Learner', 'path_msg_from_demo', 'resolve_paths', 'main', 'PARAMS', 'NODE_PARAMS',
+__all__ = ['Learner', 'resolve_paths', 'main', 'PARAMS', 'NODE_PARAMS',
            'LEARNING_PARAMS']
 
 NODE = 'learner'
@@ -66,29 +64,6 @@ def resolve_paths(demo_dir, task, model_path):
     src = os.path.join(root, task) if task else root
     model = os.path.expanduser(model_path.replace('{task}', task or 'model'))
     return os.path.abspath(src), os.path.abspath(model)
-
-
-def path_msg_from_demo(demo, frame_id, stamp):
-    """nav_msgs/Path of a Demonstration's poses; pose i stamped ``stamp + t_i``.
-
-    Parameters
-    ----------
-    demo : Demonstration
-        ``t`` (n,) [s], ``position`` (n, 3) [m], ``quaternion`` (n, 4) wxyz.
-    frame_id : str
-    stamp : rclpy.time.Time
-    """
-    from geometry_msgs.msg import PoseStamped
-    msg = Path()
-    msg.header.frame_id = frame_id
-    msg.header.stamp = stamp.to_msg()
-    for t, p, q in zip(demo.t, demo.position, demo.quaternion):
-        ps = PoseStamped()
-        ps.header.frame_id = frame_id
-        ps.header.stamp = (stamp + Duration(nanoseconds=int(round(t * 1e9)))).to_msg()
-        fill_pose_msg(ps, p, q)
-        msg.poses.append(ps)
-    return msg
 
 
 class Learner(Node):
@@ -118,7 +93,8 @@ class Learner(Node):
         """lfd/mean_path and the model's markers (lfd/markers: lfd_ros.core.visual)."""
         frame = self.get_parameter('frame_id').value
         now = self.get_clock().now()
-        self._path_pub.publish(path_msg_from_demo(model.mean, frame, now))
+        self._path_pub.publish(path_msg(model.mean.t, model.mean.position,
+                                        model.mean.quaternion, frame, now))
         self._markers_pub.publish(marker_array(model_shapes(model), frame, now.to_msg()))
 
     # ------------------------------------------------------------------ service

@@ -97,7 +97,9 @@ there. The state is ``held`` while that rate is below ``phase_stop.held_below``;
 motion ends when the DMP's time reaches ``tau + hold_after``; ``/lfd/playback/stats``
 (std_msgs/String, JSON, latched, at the end of a motion) has the held time [s].
 
-Live markers for RViz / Foxglove (``markers_rate`` > 0): ``/lfd/live_markers``
+At each start the model's learned mean path (on this start's surface) is published,
+latched, on ``/lfd/mean_path`` (nav_msgs/Path), as lfd_learner does after learning. Live
+markers for RViz / Foxglove (``markers_rate`` > 0): ``/lfd/live_markers``
 (visualization_msgs/MarkerArray, frame ``frame_id``) every ``rate / markers_rate``
 setpoints -- the desired pose as axis arrows, the stiffness ellipsoid of its K (axes
 K's eigenvectors, radii 5 N / lambda: long where compliant) and the desired force
@@ -117,6 +119,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from std_msgs.msg import Float64MultiArray, String
+from nav_msgs.msg import Path
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -131,7 +134,7 @@ from lfd_ros.ros import qos
 from lfd_ros.io.model_file import STIFFNESS_MODES, LfDModel, ModelError
 from lfd_ros.ros.conversions import (LatestPose, fill_pose_msg, fill_wrench_msg,
                                      pose_from_msg, pose_from_ros_list)
-from lfd_ros.ros.markers import marker_array
+from lfd_ros.ros.markers import marker_array, path_msg
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters, read_parameters
 
@@ -294,6 +297,7 @@ class Playback(Node):
         self._pub_sel = self.create_publisher(Float64MultiArray, 'lfd/selection', qos.LATCHED)
         self._pub_state = self.create_publisher(String, 'lfd/playback/state', qos.LATCHED)
         self._pub_markers = self.create_publisher(MarkerArray, 'lfd/live_markers', qos.INPUT)
+        self._pub_path = self.create_publisher(Path, 'lfd/mean_path', qos.LATCHED)
         self._pub_stats = self.create_publisher(String, 'lfd/playback/stats', qos.LATCHED)
         self._current_stamp_ns = None   # header stamp of the latest franka/ee_pose [ns]
         # serialized (raw): the 1 kHz stream is only kept as the latest pose here, a
@@ -489,6 +493,7 @@ class Playback(Node):
                              'crisp.stiffness_values 36 (or 0 with crisp.frame '
                              'end_effector)')
         self._publish_selection(model, path)
+        self._publish_mean_path(model, surface)
         self._run = _Run(model, stepper, rate, profile,
                          self.get_clock().now().nanoseconds,
                          0 if crisp else int(round(float(p['lookahead']) * _NS)),
@@ -583,6 +588,17 @@ class Playback(Node):
             self.get_logger().info(f'released after {run.held_time:.3f} s held in total')
             self._set_state('running')
         return out
+
+    def _publish_mean_path(self, model, surface):
+        """The learned mean path, on this start's surface, latched on lfd/mean_path (what
+        lfd_view and RViz draw while the model plays; lfd_learner publishes the same after
+        learning)."""
+        mean = model.mean
+        pos, quat = mean.position, mean.quaternion
+        if not surface.is_identity:
+            pos, quat = zip(*(surface.pose(p, q) for p, q in zip(pos, quat)))
+        self._pub_path.publish(path_msg(mean.t, pos, quat, self.p['frame_id'],
+                                        self.get_clock().now()))
 
     def _publish_stats(self, run):
         self._pub_stats.publish(String(data=json.dumps({
