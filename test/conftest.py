@@ -8,7 +8,11 @@ them over DDS. ``slow``: longer than about 10 s even in-process.
 (no ``--fast``) is the README's and CI's. A test that starts a node process without the
 ``processes`` marker fails with a message naming this file, so the fast tier cannot
 silently grow process tests.
+
+Also here: the fixtures several modules share (:func:`model_path`).
 """
+import os
+
 import pytest
 
 #: modules in which every test starts node processes
@@ -78,3 +82,16 @@ def _process_tests_are_marked(request, monkeypatch):
         raise RuntimeError(f'{request.node.nodeid} starts the node process {name!r}: list '
                            'it under PROCESS_MODULES or PROCESS_TESTS in test/conftest.py')
     monkeypatch.setattr(processes.NodeProcess, '__init__', refuse)
+
+
+@pytest.fixture(scope='session')
+def model_path(tmp_path_factory):
+    """The watering model learned from lfd_ros/data/example_demos/watering with the
+    learner's defaults (once per run; the playback, phase-stopping and namespace tests
+    read it)."""
+    from lfd_ros.pipeline import learn_from_paths
+    examples = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                            'lfd_ros', 'data', 'example_demos', 'watering')
+    out = str(tmp_path_factory.mktemp('model') / 'watering.npz')
+    learn_from_paths([examples], out, task='watering')
+    return out

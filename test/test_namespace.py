@@ -10,31 +10,20 @@ import os
 import re
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
-from lfd_ros.pipeline import learn_from_paths
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.params import config_dir
 from lfd_ros.ros import qos
 
 from rclpy_harness import NS, ros_session
 
-EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        'lfd_ros', 'data', 'example_demos', 'watering')
 ARM = '/arm1'
 #: ROS's own names, not the nodes': the clock and the infrastructure topics.
 GLOBAL_OK = ('/clock', '/rosout', '/parameter_events')
-
-
-@pytest.fixture(scope='module')
-def model_path(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp('model') / 'watering.npz')
-    learn_from_paths([EXAMPLES], out, task='watering')
-    return out
 
 
 def _stamp(msg):

@@ -10,28 +10,15 @@ import os
 import threading
 
 import numpy as np
-import pytest
 
 from lfd_ros.core.dmp import tracking_error  # noqa: F401  (the node's error, documented)
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
-from lfd_ros.io.params import config_dir, default_params
-from lfd_ros.pipeline import learn_from_paths
+from lfd_ros.io.params import config_dir
 
-EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        'lfd_ros', 'data', 'example_demos')
 ALPHA_ERR = 3e5          # [1/m^2]: 1 cm beyond the deadband slows the DMP to 1/31
 DEADBAND = 0.005         # [m]: the steady tracking error of the unheld run stays under it
 HOLD = 2.0               # [s] simulated
-
-
-@pytest.fixture(scope='module')
-def model_path(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp('model') / 'watering.npz')
-    params = {k: v for k, v in default_params('learner').items()
-              if k not in ('demo_dir', 'task', 'model_path', 'frame_id')}
-    learn_from_paths([os.path.join(EXAMPLES, 'watering')], out, params=params, task='watering')
-    return out
 
 
 class _Recorder:

@@ -4,7 +4,6 @@ The test publishes /clock (and a constant /franka/ee_pose where the playback sta
 the current pose), so the playback runs in simulated time and setpoint k (stamp
 t_start + k / rate) is compared with the CSV row t = k / rate.
 """
-import os
 import re
 import subprocess
 import sys
@@ -19,19 +18,15 @@ from visualization_msgs.msg import MarkerArray
 
 from lfd_ros.ros import qos
 from lfd_ros.core import quaternion as Q
-from lfd_ros.pipeline import learn_from_paths
 from lfd_ros.pipeline import learn
 from lfd_ros.experiment.processes import wait_until
 from lfd_ros.io.model_file import LfDModel
-from lfd_ros.io.params import default_params
 from lfd_ros.ros.conversions import fill_pose_msg
 from lfd_ros.core.synthetic import watering_demonstrations
 
 from marker_check import ellipsoid_checked_axes
 from rclpy_harness import ros_session, NS, FakeSim, wait_log
 
-EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        'lfd_ros', 'data', 'example_demos')
 RATE = 100.0
 
 
@@ -39,15 +34,6 @@ RATE = 100.0
 def ros():
     with ros_session() as session:
         yield session
-
-
-@pytest.fixture(scope='module')
-def model_path(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp('model') / 'watering.npz')
-    params = {k: v for k, v in default_params('learner').items()
-              if k not in ('demo_dir', 'task', 'model_path', 'frame_id')}
-    learn_from_paths([os.path.join(EXAMPLES, 'watering')], out, params=params, task='watering')
-    return out
 
 
 @pytest.fixture(scope='module')

@@ -33,15 +33,16 @@ Outputs besides the intent: ``teleop/state`` (std_msgs/String, latched JSON: eng
 import json
 import time
 
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 
 from lfd_ros.core.teleop import JoyMap, TeleopLimits, TwistHand
 from lfd_ros.ros import qos
-from lfd_ros.ros.conversions import LatestPose, fill_pose_msg
+from lfd_ros.ros.conversions import LatestPose
+from lfd_ros.ros.hand_intent import HandIntentWriter
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 
@@ -101,14 +102,9 @@ class TeleopNode(Node):
         self._pose = None            # (position, quaternion, stamp ns) of the newest pose
         self._t_int_ns = None        # stamp of the newest intent [ns]
         self._t_wall = 0.0
-        self._sent_ns = -1           # stamp of the newest intent sent [ns]
         self._pose_in = LatestPose('franka/ee_pose', self.get_logger())
-        self._engaged_sent = None
         self._state_wall = 0.0
-        self.pub_pose = self.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT)
-        self.pub_twist = self.create_publisher(TwistStamped, 'hand/twist', qos.SETPOINT)
-        self.pub_press = self.create_publisher(WrenchStamped, 'hand/press', qos.SETPOINT)
-        self.pub_engaged = self.create_publisher(Bool, 'hand/engaged', qos.LATCHED)
+        self.intent = HandIntentWriter(self, 'base')
         self.pub_state = self.create_publisher(String, 'teleop/state', qos.LATCHED)
         self.create_subscription(TwistStamped, 'teleop/twist', self._on_twist_stamped,
                                  qos.INPUT)
@@ -117,10 +113,6 @@ class TeleopNode(Node):
         # serialized: a 1 kHz stream of which only the newest pose is kept
         self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
                                  raw=True)
-        self._msg_pose, self._msg_twist = PoseStamped(), TwistStamped()
-        self._msg_press = WrenchStamped()
-        for m in (self._msg_pose, self._msg_twist, self._msg_press):
-            m.header.frame_id = 'base'
         self.create_timer(1.0 / p['rate'], self._tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_state()
@@ -198,28 +190,12 @@ class TeleopNode(Node):
         self._t_wall = now
         self._t_int_ns = t_ns
         engaged, p_t, q_t, twist = self.hand.step(t_ns / _NS, pos, quat)
-        if engaged != self._engaged_sent:
-            self._engaged_sent = engaged
-            self.pub_engaged.publish(Bool(data=engaged))
-            self._sent_ns = -1
+        if self.intent.engage(engaged):
             self._publish_state()
-        if engaged and t_ns > self._sent_ns:     # stamps strictly increasing
-            self._sent_ns = t_ns
-            self._send(t_ns, p_t, q_t, twist)
+        if engaged:                              # (stamps strictly increasing)
+            self.intent.send(t_ns, p_t, q_t, twist)
         if now - self._state_wall > 1.0:
             self._publish_state()
-
-    def _send(self, t_ns, p_t, q_t, twist):
-        sec, nsec = divmod(t_ns, _NS)
-        for m in (self._msg_pose, self._msg_twist, self._msg_press):
-            m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nsec)
-        fill_pose_msg(self._msg_pose, p_t, q_t)
-        t = self._msg_twist.twist
-        t.linear.x, t.linear.y, t.linear.z = (float(v) for v in twist[:3])
-        t.angular.x, t.angular.y, t.angular.z = (float(v) for v in twist[3:])
-        self.pub_pose.publish(self._msg_pose)
-        self.pub_twist.publish(self._msg_twist)
-        self.pub_press.publish(self._msg_press)
 
     def _publish_state(self):
         state = json.dumps({'engaged': bool(self.hand.engaged),
@@ -230,7 +206,7 @@ class TeleopNode(Node):
 
     def on_exit(self):
         """At shutdown: let go of the arm."""
-        self.pub_engaged.publish(Bool(data=False))
+        self.intent.engage(False, always=True)
 
 
 def main(args=None):

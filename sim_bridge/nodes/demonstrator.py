@@ -49,7 +49,6 @@ lfd_sim's F/T sensor low-pass (like the real sensor's) smooths that, and the han
 presses with the demanded force on average, integrates a low-passed felt force.
 """
 import json
-import math
 import threading
 import time
 
@@ -57,15 +56,15 @@ import numpy as np
 import rclpy
 import struct
 
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from lfd_ros.ros import qos
-from lfd_ros.ros.conversions import fill_pose_msg
+from lfd_ros.ros.hand_intent import HandIntentWriter
 from lfd_ros.ros.node import run_node
 from lfd_ros.ros.parameters import ParamSpec, declare_parameters
 from lfd_ros.tasks import get_task, task_names
@@ -178,15 +177,7 @@ class Demonstrator(Node):
         self._stop = threading.Event()
         self.session_result = None      # (success, message) of the last session
         # messages and interfaces: the hand's intent for lfd_sim's hand (sim_bridge.sim.hand)
-        fid = self.p['frame_id']
-        self.msg_pose, self.msg_twist, self.msg_press = \
-            PoseStamped(), TwistStamped(), WrenchStamped()
-        for m in (self.msg_pose, self.msg_twist, self.msg_press):
-            m.header.frame_id = fid
-        self.pub_pose = self.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT)
-        self.pub_twist = self.create_publisher(TwistStamped, 'hand/twist', qos.SETPOINT)
-        self.pub_press = self.create_publisher(WrenchStamped, 'hand/press', qos.SETPOINT)
-        self.pub_engaged = self.create_publisher(Bool, 'hand/engaged', qos.LATCHED)
+        self.intent = HandIntentWriter(self, self.p['frame_id'])
         self.pub_state = self.create_publisher(String, 'demonstrator/state', qos.LATCHED)
         self.create_subscription(PoseStamped, 'franka/ee_pose', self._on_pose, qos.STATE,
                                  raw=True)
@@ -245,33 +236,19 @@ class Demonstrator(Node):
         return t_ns, pos, quat
 
     def _publish_engaged(self, on):
-        self.pub_engaged.publish(Bool(data=bool(on)))
+        self.intent.engage(on, always=True)
 
     def _publish_intent(self, plan, i, t_ns):
         """Plan sample ``i`` as the hand's intent stamped ``t_ns`` (pose, twist, press)."""
-        sec, nsec = t_ns // _NS, t_ns % _NS
-        m = self.msg_twist
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-        v, w = plan.velocity[i], plan.omega[i]
-        m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = (float(x) for x in v)
-        m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(x) for x in w)
-        self.pub_twist.publish(m)
-        m = self.msg_press
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
         press = float(plan.press[i])
-        f = m.wrench.force
+        force = None
         if press == press:
             n = None if plan.press_direction is None else plan.press_direction[i]
             if n is None or n[0] != n[0]:
                 n = self._press_vector
-            f.x, f.y, f.z = press * float(n[0]), press * float(n[1]), press * float(n[2])
-        else:
-            f.x = f.y = f.z = 0.0
-        self.pub_press.publish(m)
-        m = self.msg_pose
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-        fill_pose_msg(m, plan.position[i], plan.quaternion[i])
-        self.pub_pose.publish(m)
+            force = (press * float(n[0]), press * float(n[1]), press * float(n[2]))
+        self.intent.send(t_ns, plan.position[i], plan.quaternion[i],
+                         (*plan.velocity[i], *plan.omega[i]), force)
         self.counters['intent_samples'] += 1
 
     # -- services / session -----------------------------------------------------------
@@ -383,8 +360,7 @@ class Demonstrator(Node):
             # a sample sent before the sim's readers matched would be lost (volatile), and
             # the sim would wait for it: stream only to a matched hand
             deadline = time.monotonic() + p['state_timeout']
-            while not all(pub.get_subscription_count() for pub in
-                          (self.pub_pose, self.pub_twist, self.pub_press, self.pub_engaged)):
+            while not self.intent.matched():
                 if time.monotonic() > deadline or self._stop.is_set():
                     raise SessionError('nobody subscribes to hand/pose, hand/twist, '
                                        'hand/press and hand/engaged (is lfd_sim running?)')

@@ -151,11 +151,11 @@ class ViewNode:
 
     def __init__(self, latest):
         import rclpy
-        from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+        from geometry_msgs.msg import PoseStamped, WrenchStamped
         from nav_msgs.msg import Path
         from rclpy.experimental import EventsExecutor
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Bool, Float64MultiArray
+        from std_msgs.msg import Float64MultiArray
 
         from lfd_ros.core.robot_model import JOINT_NAMES
         from lfd_ros.ros import qos
@@ -227,16 +227,8 @@ class ViewNode:
                               raw=True)
         n.create_subscription(Float64MultiArray, 'lfd/stiffness', on_k, qos.SETPOINT)
         n.create_subscription(Path, 'lfd/mean_path', on_path, qos.LATCHED)
-        self.pub_pose = n.create_publisher(PoseStamped, 'hand/pose', qos.SETPOINT)
-        self.pub_twist = n.create_publisher(TwistStamped, 'hand/twist', qos.SETPOINT)
-        self.pub_press = n.create_publisher(WrenchStamped, 'hand/press', qos.SETPOINT)
-        self.pub_engaged = n.create_publisher(Bool, 'hand/engaged', qos.LATCHED)
-        self._Bool = Bool
-        self._msgs = (PoseStamped(), TwistStamped(), WrenchStamped())
-        for m in self._msgs:
-            m.header.frame_id = 'base'
-        self.engaged = False
-        self._sent_ns = -1
+        from lfd_ros.ros.hand_intent import HandIntentWriter
+        self.intent = HandIntentWriter(n, 'base')
         self.executor = EventsExecutor()
         self.executor.add_node(n)
         self._stop = False
@@ -250,32 +242,17 @@ class ViewNode:
 
     def hand(self, target, quat):
         """Stream the drag's intent (``target`` None: let go)."""
-        from lfd_ros.ros.conversions import fill_pose_msg
         if target is None:
-            if self.engaged:
-                self.engaged = False
-                self.pub_engaged.publish(self._Bool(data=False))
+            if self.intent.engaged:
+                self.intent.engage(False)
             return
         with self.latest.lock:
             stamp = self.latest.stamp_ns
         if stamp is None:
             return
-        if not self.engaged:
-            self.engaged = True
-            self._sent_ns = -1
-            self.pub_engaged.publish(self._Bool(data=True))
-        t_ns = stamp + int(self.p['lead'] * _NS)
-        if t_ns <= self._sent_ns:
-            return
-        self._sent_ns = t_ns
-        sec, nsec = divmod(t_ns, _NS)
-        pose, twist, press = self._msgs
-        for m in self._msgs:
-            m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nsec)
-        fill_pose_msg(pose, target, quat)
-        self.pub_pose.publish(pose)
-        self.pub_twist.publish(twist)         # zero: the drag is a position, not a speed
-        self.pub_press.publish(press)         # zero: guiding, not pressing
+        self.intent.engage(True)
+        # zero twist (the drag is a position, not a speed), zero press (guiding)
+        self.intent.send(stamp + int(self.p['lead'] * _NS), target, quat)
 
     def close(self):
         import rclpy
