@@ -23,8 +23,10 @@ Each node run has a setpoint publisher at 100 Hz (desired pose = the start pose,
 constant stiffness), as lfd_playback would send. Printed for each: command period mean,
 p99 jitter |period - 1 ms|, longest period, missed cycles (periods > 1.5 ms), the
 per-tick compute in the node (message in -> torque published: p50, p99), the
-stale-command holds of lfd_sim and what the OS granted. Then the issue's targets, each
-against the floor of the same run. Prints, does not assert.
+stale-command holds of lfd_sim, what the OS granted and each node's memory (RSS, what is
+pinned in RAM -- smaps' Locked -- and VmLck, the size of its locked mappings). Then the
+issue's targets, each against the floor of the same run (the pinned memory against the
+RSS of the run with the lock off). Prints, does not assert.
 
     python bench/bench_controller.py [--seconds 60] [--baseline-seconds 20]
 """
@@ -37,7 +39,7 @@ import tempfile
 import time
 
 from lfd_ros.experiment.processes import ProcessGroup, wait_until
-from lfd_ros.ros.realtime import cpu_layout
+from lfd_ros.ros.realtime import memory_use, cpu_layout
 
 RESPONDER = r'''
 import json, sys, time
@@ -225,12 +227,16 @@ def run_controller(seconds, tmp, name, rt, also=None):
             stale0 = _read_json(sim_out).get('stale_events', 0)
             time.sleep(seconds)
             stale = _read_json(sim_out).get('stale_events', 0) - stale0   # before the stop
+            memory = {'controller': memory_use(ctl.pid), 'sim': memory_use(sim.pid)}
             ctl.stop()
         finally:
             sp.terminate()
             sp.wait(5)
         log = sim.log_text()
-    return _read_json(out), stale, _read_json(sim_out), log
+    stats = _read_json(out)
+    if stats:
+        stats['memory'] = memory      # {node: lfd_ros.ros.realtime.memory_use()}
+    return stats, stale, _read_json(sim_out), log
 
 
 def _grant(d):
@@ -291,6 +297,10 @@ def main(argv=None):
         print(_fmt(f'lfd_controller, {name}', ctl))
         print(f'{"":24s} stale-command holds in lfd_sim: {stale}; granted: controller '
               f'{_grant(ctl)}; lfd_sim {_grant(sim_st)}; law backend {ctl.get("law_backend")}')
+        print(f'{"":24s} memory [MB] ' + '; '.join(
+            f'{node}: RSS {m.get("rss", 0) / 2**20:.0f}, pinned (Locked) '
+            f'{m.get("locked", 0) / 2**20:.0f}, VmLck {m.get("vm_locked", 0) / 2**20:.0f}'
+            for node, m in ctl.get('memory', {}).items()))
     ctl = runs['settings on'][0]
     floor = f_on or f_off
     if not (ctl and floor):
@@ -306,6 +316,11 @@ def main(argv=None):
         ('compute p50 <= 150 us', 1e3 * ctl['compute_p50_ms'], 150.0),
         ('compute p99 <= 300 us', 1e3 * ctl['compute_p99_ms'], 300.0),
     ]
+    off = (runs['settings off'][0] or {}).get('memory', {})
+    for node, m in ctl.get('memory', {}).items():
+        if node in off and off[node].get('rss'):
+            checks.append((f'{node} pinned <= 1.3x its RSS with the lock off',
+                           m.get('locked', 0) / 2**20, 1.3 * off[node]['rss'] / 2**20))
     print('targets (settings on, against the floor of this run, FIFO pinned):')
     for what, value, limit in checks:
         ok = value <= limit

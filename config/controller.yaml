@@ -202,7 +202,8 @@ controller:
     thread_priority: 50
     # CPUs of the tick thread; [] = any
     cpu_affinity: []
-    # mlockall the process (no page faults in the tick)
+    # lock the pages the process touches in RAM (mlockall MCL_ONFAULT: no page faults
+    # in the tick once warm)
     lock_memory: true
     # lockstep with an asynchronous F/T path (lfd_robot_adapter between the sim and
     # the controller): a tick whose F/T stream runs one reading behind waits for the

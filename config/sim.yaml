@@ -91,7 +91,8 @@ lfd_sim:
     thread_priority: 50
     # realtime mode: CPUs of the stepping loop; [] = any
     cpu_affinity: []
-    # realtime mode: mlockall the process (no page faults in the loop)
+    # realtime mode: lock the pages the process touches in RAM (mlockall MCL_ONFAULT:
+    # no page faults in the loop once warm)
     lock_memory: true
     # realtime mode: spin to each step deadline instead of sleeping (the core never
     # idles: no wake-up latency, warm caches; costs that core, and on a core shared

@@ -1,9 +1,11 @@
 """Topic level: lfd-check-robot against the real lfd_sim (raw F/T stream, the arm held at
-rest) and lfd_robot_adapter: all green when set up right; each fault named. The rate and
-lost-message thresholds are relaxed: sim, adapter, the check (four 1 kHz streams in
+rest) and lfd_robot_adapter: all green when set up right; each fault named. The rates are
+the streams' own (from their stamps), so the default --min-rate holds on a busy machine;
+the lost-message threshold is relaxed: sim, adapter, the check (four 1 kHz streams in
 Python) and the test share two cores here."""
 import math
 import os
+import re
 import sys
 
 import numpy as np
@@ -40,11 +42,10 @@ def check(robot, name, **adapter_params):
     try:
         assert wait_until(lambda: 'lfd_robot_adapter: tool=' in adapter.log_text(), 60.0), \
             adapter.log_text()
-        # --min-rate low: the streams' rates a loaded machine delivers are not the matter
-        # here (the checks' verdicts are); the 1 kHz of the sim itself is bench_sim.py's
+        # the default --min-rate (500 Hz): rates come from the stamps, which a check that
+        # cannot keep up on a loaded machine does not change
         cli = NodeProcess(f'check_{name}', [sys.executable, '-m', 'lfd_ros.cli.check_robot',
-                                            '--duration', '2', '--min-rate', '10',
-                                            '--max-unpaired', '0.5'],
+                                            '--duration', '2', '--max-unpaired', '0.5'],
                           group.env, group.log_dir)
         group.procs.append(cli)
         assert wait_until(lambda: not cli.alive(), 60.0), cli.log_text()
@@ -60,6 +61,10 @@ def test_all_green_when_set_up_right(robot):
     code, out = check(robot, 'ok')
     assert code == 0 and 'all green' in out, out
     assert 'FAIL' not in out
+    # the sim steps 1 ms of simulated time per step: every stream, the adapter's outputs
+    # too, is 1000 Hz by its stamps, whatever this check received
+    rates = [float(r) for r in re.findall(r'(\d+) Hz by its stamps', out)]
+    assert len(rates) == 4 and all(abs(r - 1000.0) <= 1.0 for r in rates), out
     assert '[  OK] TCP pose vs forward kinematics' in out
     assert '[  OK] at rest the compensated wrench' in out
 
@@ -85,3 +90,14 @@ def test_a_wrong_sensor_frame_is_named(robot):
 def test_a_missing_tool_calibration_is_named(robot):
     code, out = check(robot, 'no_cal', calibration_file='')
     assert code == 1 and '[FAIL] tool calibration: none loaded' in out
+
+
+def test_the_stamp_rate_is_the_publishers_whatever_the_reader_dropped():
+    from lfd_ros.cli.check_robot import stamp_rate
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 2_000_000_000, 1_000_000)                 # 1 kHz for 2 s [ns]
+    kept = t[rng.random(len(t)) > 0.6]                         # a reader that lost 60 %
+    assert stamp_rate(kept) == pytest.approx(1000.0, rel=1e-9)
+    jittered = np.arange(0, 2e9, 2e6) + rng.uniform(-3e5, 3e5, 1000)   # 500 Hz +- 0.3 ms
+    assert stamp_rate(jittered.astype(np.int64)) == pytest.approx(500.0, rel=0.01)
+    assert stamp_rate([5, 5, 5]) == 0.0 and stamp_rate([]) == 0.0

@@ -5,6 +5,7 @@ from what the nodes say; a refused setting is produced for real, by starting a n
 without CAP_SYS_NICE / CAP_IPC_LOCK (setpriv), and must give one warning naming it while
 the node runs on.
 """
+import json
 import os
 import shutil
 import subprocess
@@ -108,6 +109,41 @@ def test_quiet_python_freezes_and_disables_the_collector():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ['False', 'True', '0.0005']
+
+
+_LOCK_PROBE = r"""
+import json, mmap
+import numpy, mujoco, pinocchio, rclpy            # what a real-time node maps
+from lfd_ros.ros.realtime import memory_use, _lock_memory
+
+out = {'before': memory_use()}
+out['error'] = _lock_memory()
+out['locked'] = memory_use()
+m = mmap.mmap(-1, 200 << 20)                        # 200 MB mapped, not touched
+out['mapped'] = memory_use()
+for i in range(0, 200 << 20, 4096):
+    m[i] = 1
+out['touched'] = memory_use()
+print(json.dumps(out))
+"""
+
+
+def test_the_memory_lock_pins_what_the_process_touches_not_its_address_space():
+    """In a fresh interpreter with MuJoCo, Pinocchio and rclpy loaded: locking pins about
+    the resident set (not every mapped page: the plain mlockall pinned 2.5x it here),
+    an untouched mapping stays unpinned, and its pages are pinned as they are touched."""
+    res = subprocess.run([sys.executable, '-c', _LOCK_PROBE], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    m = json.loads(res.stdout.strip().splitlines()[-1])
+    if m['error'] is not None:
+        pytest.skip(f'memory locking refused here: {m["error"]}')
+    mb = {k: {f: v / 2**20 for f, v in d.items()} for k, d in m.items() if k != 'error'}
+    print(f'\nmemory [MB]: {mb}')
+    rss0 = m['before']['rss']
+    assert m['locked']['locked'] <= 1.1 * rss0 + (16 << 20)
+    assert m['mapped']['locked'] - m['locked']['locked'] < (8 << 20)
+    assert m['touched']['locked'] - m['mapped']['locked'] >= (190 << 20)
 
 
 # --------------------------------------------------------------- the node processes

@@ -9,7 +9,9 @@ raw F/T stream and the adapter's ``franka/ee_pose`` and ``ft_sensor/wrench`` (di
 a node still starting), then listens to them for ``--duration`` s and prints what it sees on each
 (publishers, QoS reliability, rate, frame, joint names) and one line per check:
 
-- the streams are there, at a usable rate, from one publisher each;
+- the streams are there, at a usable rate, from one publisher each (the rate a stream
+  is sent at, from its header stamps: a best-effort reader that drops messages in this
+  check does not make the stream look slow), and the adapter takes every joint state;
 - the joint states carry the configured joint names;
 - the adapter uses a tool calibration (not the URDF guess) and rejects no readings
   (frame id, NaN, saturation, stamps that do not pair);
@@ -112,9 +114,24 @@ class _Observer:
 
 
 def _rate(stream):
+    """Messages per second this check received (its own subscriber's count)."""
     if len(stream.wall) < 2:
         return 0.0
     return (len(stream.wall) - 1) / max(stream.wall[-1] - stream.wall[0], 1e-9)
+
+
+def stamp_rate(stamps_ns):
+    """The publisher's rate [Hz] from header stamps [ns]: 1 / the mean of the one-period
+    gaps (positive gaps shorter than 1.5x their 10th percentile). A receiver that drops
+    best-effort messages makes some gaps two or more periods long, never one shorter, so
+    this is the rate the stream was sent at, not the rate a (Python) reader kept up with;
+    0 with fewer than two distinct stamps."""
+    gaps = np.diff(np.sort(np.asarray(stamps_ns, dtype=np.int64)))
+    gaps = gaps[gaps > 0]
+    if len(gaps) == 0:
+        return 0.0
+    one = gaps[gaps < 1.5 * np.percentile(gaps, 10)]
+    return 1e9 / float(np.mean(one))
 
 
 def evaluate(status, streams, publishers, args, fk=None):
@@ -137,7 +154,7 @@ def evaluate(status, streams, publishers, args, fk=None):
         if s is None:
             continue
         pubs = publishers.get(key, [])
-        rate = _rate(s)
+        rate, received = stamp_rate(s.stamps), _rate(s)
         if not s.stamps:
             waited = args.wait + args.duration
             out.append((FAIL, f'{label}: nothing on {s.topic} in {waited:g} s '
@@ -146,10 +163,20 @@ def evaluate(status, streams, publishers, args, fk=None):
         level = OK if rate >= args.min_rate or key == 'pose' else FAIL
         if len(pubs) > 1:
             level = FAIL
-        out.append((level, f'{label}: {s.topic}, {rate:.0f} Hz, frame '
-                    f'{sorted(s.frames)}, publishers {pubs}'
+        out.append((level, f'{label}: {s.topic}, {rate:.0f} Hz by its stamps (this check '
+                    f'received {received:.0f}/s), frame {sorted(s.frames)}, publishers {pubs}'
                     + ('' if level == OK else f' (expected >= {args.min_rate:g} Hz from one '
                                                 'publisher)')))
+    # the adapter's own count of the joint states it took (one pose out for each): does
+    # it keep up with the stream's rate?
+    joints = streams.get('joints')
+    if status is not None and joints is not None and joints.stamps and \
+            'joint_states_hz' in status:
+        sent, took = stamp_rate(joints.stamps), float(status['joint_states_hz'])
+        level = OK if took >= 0.95 * sent else WARN
+        out.append((level, f'adapter: took {took:.0f} joint states/s of the {sent:.0f} Hz '
+                    'stream' + ('' if level == OK else ' (it falls behind: give it real-time '
+                                                      'settings or a core)')))
     joints = streams.get('joints')
     if status is not None and joints is not None and joints.names is not None:
         missing = [n for n in status['expected_joint_names'] if n not in joints.names]

@@ -109,7 +109,8 @@ PARAMS = {
                                  'messages); 0 = normal scheduling', 0, 99),
     'cpu_affinity': ParamSpec([], 'CPUs of the tick thread; [] = any', 0,
                               type='integer_array'),
-    'lock_memory': ParamSpec(True, 'mlockall the process (no page faults in the tick)'),
+    'lock_memory': ParamSpec(True, 'lock the pages the process touches in RAM (mlockall '
+                             'MCL_ONFAULT: no page faults in the tick once warm)'),
     'ft_sync_timeout': ParamSpec(
         0.0, 'lockstep with an asynchronous F/T path (lfd_robot_adapter between the sim and '
         'the controller): a tick whose F/T stream runs one reading behind waits for the '

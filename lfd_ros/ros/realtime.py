@@ -1,4 +1,4 @@
-"""Real-time settings of a 1 kHz loop thread: SCHED_FIFO priority, CPU affinity, mlockall.
+"""Real-time settings of a 1 kHz loop thread: SCHED_FIFO priority, CPU affinity, memory lock.
 
 The parameters are named as in ros2_control's ``ros2_control_node`` (``thread_priority``,
 ``cpu_affinity``, ``lock_memory``) and behave like realtime_tools' helpers: a setting the
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 __all__ = ['RealtimeSettings', 'Grant', 'apply_realtime', 'quiet_python', 'thread_ids',
            'middleware_threads', 'parse_cpu_list', 'HOW_TO_GRANT', 'pin_process', 'cpu_layout',
-           'collect_young', 'enter_realtime']
+           'collect_young', 'enter_realtime', 'memory_use']
 
 #: What a user can do when the OS refuses a setting (also in the README).
 HOW_TO_GRANT = ('grant real-time scheduling: run as root, or put "@realtime - rtprio 99" and '
@@ -45,7 +45,7 @@ HOW_TO_GRANT = ('grant real-time scheduling: run as root, or put "@realtime - rt
 MIDDLEWARE_RX_PREFIXES = ('dds.shm.', 'dds.udp.', 'recv')
 _NOT_RX = ('dds.shm.wdog',)      # Fast DDS's shared-memory watchdog: housekeeping only
 
-_MCL_CURRENT, _MCL_FUTURE = 1, 2
+_MCL_CURRENT, _MCL_FUTURE, _MCL_ONFAULT = 1, 2, 4
 
 
 def parse_cpu_list(values, n_cpus=None):
@@ -82,7 +82,9 @@ class RealtimeSettings:
     cpu_affinity : tuple of int
         CPUs the loop's threads may run on; empty = any.
     lock_memory : bool
-        ``mlockall(MCL_CURRENT | MCL_FUTURE)``: no page fault in the loop.
+        ``mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)``: a page the process has
+        touched stays in RAM (the loop's working set, touched in its first ticks, never
+        faults again); see :func:`_lock_memory`.
     """
 
     thread_priority: int = 50
@@ -160,14 +162,42 @@ def _libc():
 
 
 def _lock_memory():
-    """mlockall(MCL_CURRENT | MCL_FUTURE); returns None or the OS error text."""
+    """Lock the pages this process touches; returns None or the OS error text.
+
+    ``MCL_ONFAULT`` (Linux >= 4.4): pages are locked as they are faulted in, not all at
+    once. Without it ``mlockall`` populates and pins every mapping -- each thread's whole
+    stack, every library, the BLAS buffers: about 870 MB for a node holding MuJoCo,
+    Pinocchio and rclpy, several times what it ever touches. The loop's own pages are
+    touched in its first ticks and then stay resident. A kernel without ``MCL_ONFAULT``
+    (EINVAL) gets the plain ``MCL_CURRENT | MCL_FUTURE``."""
     try:
         libc = _libc()
     except OSError as exc:
         return str(exc)
-    if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
-        return os.strerror(ctypes.get_errno())
-    return None
+    if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE | _MCL_ONFAULT) == 0:
+        return None
+    if ctypes.get_errno() == 22 and libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
+        return None
+    return os.strerror(ctypes.get_errno())
+
+
+def memory_use(pid='self'):
+    """{'rss', 'locked', 'vm_locked'} [bytes] of a process: its resident set (VmRSS),
+    the resident pages of its locked mappings (smaps_rollup's Locked: what is pinned in
+    RAM) and VmLck (the size of its locked mappings, resident or not: with MCL_ONFAULT
+    larger than what is pinned). Missing fields (another OS, a process gone) are absent."""
+    out = {}
+    for path, fields in ((f'/proc/{pid}/status', {'VmRSS': 'rss', 'VmLck': 'vm_locked'}),
+                         (f'/proc/{pid}/smaps_rollup', {'Locked': 'locked'})):
+        try:
+            with open(path, encoding='utf-8') as f:
+                for line in f:
+                    key, _, value = line.partition(':')
+                    if key in fields:
+                        out[fields[key]] = int(value.split()[0]) * 1024
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
 
 
 def _set_thread(tid, settings):

@@ -37,7 +37,7 @@ zero-order hold of the newest; no executor hand-over), steps, publishes, and eve
 steps serves the executor (services, parameters, timers). After a scheduling hiccup of
 up to 0.25 s it catches up, beyond that the time is dropped and counted as an
 ``overrun``. ``thread_priority`` / ``cpu_affinity`` / ``lock_memory`` make it a real-time
-loop (SCHED_FIFO, pinned, mlockall; lfd_ros.ros.realtime), ``busy_wait`` spins to each
+loop (SCHED_FIFO, pinned, memory locked; lfd_ros.ros.realtime), ``busy_wait`` spins to each
 deadline instead of sleeping. A command older than ``command_timeout`` (or none yet)
 engages the *hold* (gravity compensation + joint spring-damper at the configuration
 where it started), like the arm's reflex; it is logged, counted (``stale_events``) and
@@ -179,8 +179,9 @@ PARAMS = {
                                  'commands); 0 = normal scheduling', 0, 99),
     'cpu_affinity': ParamSpec([], 'realtime mode: CPUs of the stepping loop; [] = any', 0,
                               type='integer_array'),
-    'lock_memory': ParamSpec(True, 'realtime mode: mlockall the process (no page faults in '
-                             'the loop)'),
+    'lock_memory': ParamSpec(True, 'realtime mode: lock the pages the process touches in '
+                             'RAM (mlockall MCL_ONFAULT: no page faults in the loop once '
+                             'warm)'),
     'busy_wait': ParamSpec(False, 'realtime mode: spin to each step deadline instead of '
                            'sleeping (the core never idles: no wake-up latency, warm caches; '
                            'costs that core, and on a core shared with the controller the '
