@@ -312,8 +312,14 @@ def test_same_stamps_same_motion_whatever_the_arrival():
 
     runs = []
     for burst in (False, True):
+        # setpoint_sync_timeout (config/controller_lockstep.yaml's): a tick past the newest
+        # setpoint waits for the next one. Without it a test process starved for longer
+        # than its look-ahead (46 late setpoints in one loaded run) made the controller
+        # extrapolate in one run and not the other: the machine's timing, not the arrival
+        # pattern under test
         rig = Rig('empty', sim_params={'lockstep_timeout': 2.0, 'joint_position_noise': 0.0,
-                                       'joint_velocity_noise': 0.0})
+                                       'joint_velocity_noise': 0.0},
+                  controller_params={'setpoint_sync_timeout': 1.0})
         try:
             c = rig.client
             c.burst = burst
