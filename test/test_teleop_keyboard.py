@@ -25,12 +25,14 @@ pytestmark = pytest.mark.skipif(bool(missing('tmux')), reason='needs tmux '
 def test_keys_record_a_demonstration_and_discard_it(tmp_path):
     exe = os.path.join(os.path.dirname(sys.executable), 'lfd_teleop_keyboard')
     with ros_session() as (group, h, _):
-        poses, states = [], []
+        poses, states, teleop = [], [], []
         h.node.create_subscription(PoseStamped, '/franka/ee_pose',
                                    lambda m: poses.append(pose_from_msg(m)[0]),
                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         h.node.create_subscription(String, '/recorder/state',
                                    lambda m: states.append(json.loads(m.data)), qos.LATCHED)
+        h.node.create_subscription(String, '/teleop/state',
+                                   lambda m: teleop.append(json.loads(m.data)), qos.LATCHED)
         group.start('lfd_sim', params={'scene': 'empty', 'mode': 'lockstep',
                                        'teach_mode': True, 'lockstep_timeout': 0.05})
         group.start('lfd_teleop')
@@ -39,6 +41,13 @@ def test_keys_record_a_demonstration_and_discard_it(tmp_path):
         tmux = Tmux(group.env, f'{exe} --linear 0.05')
         try:
             assert wait_until(lambda: 'kept 0' in tmux.screen(), 60.0), tmux.screen()
+            # the keyboard's twist publisher is new: tap until lfd_teleop has heard one (a
+            # loaded machine took seconds to match them once, and the held key moved
+            # nothing), then let the hand go and the arm come to rest
+            assert wait_until(lambda: tmux.keys('a') or (teleop and teleop[-1]['twists']),
+                              30.0, 0.2), teleop[-1:]
+            assert wait_until(lambda: not teleop[-1]['engaged'], 20.0), teleop[-1:]
+            time.sleep(0.5)
             p0 = poses[-1].copy()
             tmux.keys('r')
             assert wait_until(lambda: states[-1]['state'] == 'recording', 20.0), states[-1:]

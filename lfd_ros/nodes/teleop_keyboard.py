@@ -52,6 +52,7 @@ class _Ros:
         self.force = float('nan')
         self.answer = ''
         self.calls = 0      # numbers the answers: a repeated one shows as new
+        self.pending = None  # (tag, monotonic time sent) of the call awaiting its answer
 
         def on_state(msg):
             try:
@@ -87,8 +88,11 @@ class _Ros:
             self.answer = f'{tag}: no such service (is its node running?)'
             return
         self.answer = f'{tag} ...'
+        self.pending = (tag, time.monotonic())
 
         def done(fut):
+            if self.pending is not None and self.pending[0] == tag:
+                self.pending = None
             try:
                 r = fut.result()
                 self.answer = f"{tag}: {'ok' if r.success else 'refused'}: {r.message}"
@@ -96,13 +100,22 @@ class _Ros:
                 self.answer = f'{tag}: {exc}'
         cli.call_async(self.Trigger.Request()).add_done_callback(done)
 
+    def expire(self, timeout):
+        """A call unanswered for ``timeout`` s: say so (a reply can be lost while the
+        server has not yet discovered this client's reader; the person presses again)."""
+        pending = self.pending
+        if pending is not None and time.monotonic() - pending[1] > timeout:
+            self.pending = None
+            self.answer = (f'{pending[0]}: no answer in {timeout:g} s (the reply may be '
+                           'lost: press again)')
+
     def teach_mode(self, on):
         from rclpy.parameter import Parameter
         if self.params.services_are_ready():
             self.params.set_parameters([Parameter('teach_mode', value=bool(on))])
 
 
-def _run(screen, ros, kb, rate):
+def _run(screen, ros, kb, rate, call_timeout):
     curses.curs_set(0)
     screen.nodelay(True)
     help_lines = key_help()
@@ -133,6 +146,7 @@ def _run(screen, ros, kb, rate):
         v = kb.twist(t)
         if v is not None:
             ros.twist(v, kb.in_tcp)
+        ros.expire(call_timeout)
         rec = ros.recorder
         status = (f"[{rec.get('state', '?')}] kept {rec.get('kept', '?')}  "
                   f"speed {kb.scale * kb.linear:.3f} m/s {kb.scale * kb.angular:.2f} rad/s  "
@@ -156,6 +170,8 @@ def main(argv=None):
                     'key is held [Hz]')
     ap.add_argument('--hold', type=float, default=0.6, help='a key counts as held this long '
                     'after its last repeat [s] (longer than the terminal\'s repeat delay)')
+    ap.add_argument('--call-timeout', type=float, default=30.0, help='a service call '
+                    'unanswered this long is reported as such [s]')
     ap.add_argument('--sim-node', default='lfd_sim', help="lfd_sim's node name (teach mode "
                     'is switched there)')
     args, _ = ap.parse_known_args(argv)   # (--ros-args ... is rclpy's)
@@ -163,7 +179,7 @@ def main(argv=None):
     kb = KeyboardTwist(args.linear, args.angular, args.hold)
     ros = _Ros(args.sim_node)
     try:
-        curses.wrapper(_run, ros, kb, args.rate)
+        curses.wrapper(_run, ros, kb, args.rate, args.call_timeout)
     except KeyboardInterrupt:
         pass
     finally:
