@@ -77,6 +77,7 @@ class _Setpoints:
     """Subscriptions to the playback outputs."""
 
     def __init__(self, h):
+        self.lock = h.lock
         self.pose = h.collect(PoseStamped, '/lfd/desired_pose', qos.SETPOINT)
         self.wrench = h.collect(WrenchStamped, '/lfd/desired_wrench', qos.SETPOINT)
         self.k = h.collect(Float64MultiArray, '/lfd/stiffness', qos.SETPOINT)
@@ -90,19 +91,35 @@ class _Setpoints:
     def states(self):
         return [m.data for _, m in self.state]
 
+    def settle(self, quiet=0.5, timeout=30.0):
+        """Wait until no setpoint has come for ``quiet`` s of wall time: the latched
+        ``done`` state can be delivered before the last setpoints, on their own readers."""
+        def counts():
+            with self.lock:
+                return len(self.pose), len(self.wrench), len(self.k)
+        deadline = time.monotonic() + timeout
+        last, t_last = counts(), time.monotonic()
+        while time.monotonic() - t_last < quiet and time.monotonic() < deadline:
+            time.sleep(0.05)
+            now = counts()
+            if now != last:
+                last, t_last = now, time.monotonic()
+
     def table(self):
         """(k, table in CSV column order) of the received setpoints, k = step index."""
-        n = min(len(self.pose), len(self.wrench), len(self.k))
-        assert n == len(self.pose) == len(self.wrench) == len(self.k)
+        with self.lock:            # a snapshot: the subscriptions may still append
+            pose, wrench, kmsgs = list(self.pose), list(self.wrench), list(self.k)
+        n = min(len(pose), len(wrench), len(kmsgs))
+        assert n == len(pose) == len(wrench) == len(kmsgs)
         stamps = np.array([m.header.stamp.sec * NS + m.header.stamp.nanosec
-                           for _, m in self.pose])
+                           for _, m in pose])
         assert np.array_equal(stamps, [m.header.stamp.sec * NS + m.header.stamp.nanosec
-                                       for _, m in self.wrench])
-        assert {m.header.frame_id for _, m in self.pose} == {'base'}
+                                       for _, m in wrench])
+        assert {m.header.frame_id for _, m in pose} == {'base'}
         k = (stamps - stamps[0]) * RATE / NS
         np.testing.assert_allclose(k, np.round(k), atol=1e-6)  # stamps on the 1/rate grid
         rows = []
-        for (_, mp), (_, mw), (_, mk) in zip(self.pose, self.wrench, self.k):
+        for (_, mp), (_, mw), (_, mk) in zip(pose, wrench, kmsgs):
             p, o, f, t = mp.pose.position, mp.pose.orientation, mw.wrench.force, \
                 mw.wrench.torque
             rows.append([p.x, p.y, p.z, o.x, o.y, o.z, o.w, f.x, f.y, f.z, t.x, t.y, t.z,
@@ -121,6 +138,7 @@ def _wait_done(sp, sim, seconds, node, n_states=None):
     t0 = sim.now
     wait_until(lambda: done() or sim.now >= t0 + seconds, 600.0)
     assert wait_until(done, 60.0), (sp.states(), sim.now - t0, node.log_text()[-3000:])
+    sp.settle()
 
 
 def _start_playback(group, h, model_path, **params):
