@@ -71,7 +71,11 @@ class ReflexEvents:
 def _jump_run(limits):
     # the arm's collision reflex on (libfranka's default thresholds): the limits must keep
     # the jump below it; whether the run without them trips it is reported
-    rig = Rig('empty', controller_params={'limits.enabled': limits},
+    # setpoint_sync_timeout (lfd-experiment's lockstep setting): the pair waits for this
+    # test's setpoint client when it falls behind; without it a client starved on a busy
+    # machine started the jump 2.5 s of simulated time late (48 mm short at t0 + 4 s)
+    rig = Rig('empty', controller_params={'limits.enabled': limits,
+                                          'setpoint_sync_timeout': 1.0},
               sim_params={'collision_reflex': True})
     try:
         c = rig.client
@@ -86,7 +90,13 @@ def _jump_run(limits):
         rec.tau_max[:] = 0.0
         t0 = c.drive(constant(target, qt, wrench=W_JUMP, stiffness=K_JUMP))
         c.wait_sim(4.0)
+        # the poses come on their own best-effort reader, behind /clock on a busy machine:
+        # the final error is the one of the pose at t0 + 4 s, not of the last one received
+        assert wait_until(lambda: c.poses_since(t0 + 3.99)[0].size > 0, 30.0), \
+            f'no pose stamped after t0 + 3.99 s received (newest {c.poses_since(t0)[0][-1:]})'
         t, pos, quat = c.poses_since(t0)
+        keep = t <= t0 + 4.0 + 1e-9
+        t, pos, quat = t[keep], pos[keep], quat[keep]
         c.wait_sim(0.1)
         assert wait_until(lambda: c.stats is not None, 15.0), 'no controller stats'
         c.wait_sim(2.1)           # a stats message after the jump (stats_period 2 s)
