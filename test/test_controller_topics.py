@@ -732,7 +732,7 @@ def test_selection_in_a_rotated_constraint_frame():
     print(f'base axes: moved {np.round(d_base * 1e3, 2)} mm (x {d_base[0] * 1e3:.2f}, '
           f'y {d_base[1] * 1e3:.2f}); rotated 45 deg: along u {d_rot @ u * 1e3:.2f} mm, '
           f'along v {d_rot @ v * 1e3:.2f} mm, z {d_rot[2] * 1e3:.2f} mm; max rotation '
-          f'{np.degrees(max(rot_base, rot_rot)):.2f} deg; frames {st["setpoints_frame"]}, '
+          f'{np.degrees(max(rot_base, rot_rot)):.2f} deg; frames {held["setpoints_frame"]}, '
           f'rejected {held["rejected_frame"]}, timeouts {held["frame_timeouts"]}, late '
           f'{st["late_frames"]}, tank scaled {st["tank_scaled_ticks"]}; frame held '
           f'{held["constraint_frame"]}, after the parameter {reset["constraint_frame"]}')
@@ -749,9 +749,10 @@ def test_selection_in_a_rotated_constraint_frame():
     assert max(rot_base, rot_rot) < math.radians(5.0)     # it does not tumble (~3 deg)
     # the frame came by the topic (how many of the client's best-effort frames a loaded
     # machine delivers is its matter: 7 in one loaded run; the motion above shows they
-    # were applied)
-    assert st['setpoints_frame'] > 0 and st['rejected_frame'] == 0
-    np.testing.assert_allclose(st['constraint_frame'], Q.xyzw_from_wxyz(q45), atol=1e-9)
+    # were applied). From ``held``, the first stats message after the malformed frames:
+    # ``st``, the newest when the motion ended, can predate every frame (0 in one loaded
+    # run, with the frame applied)
+    assert held['setpoints_frame'] > 0
     assert held['rejected_frame'] == 2 and held['frame_timeouts'] == 1
     np.testing.assert_allclose(held['constraint_frame'], Q.xyzw_from_wxyz(q45), atol=1e-9)
     assert ok == [True]
