@@ -25,7 +25,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ['StiffnessParams', 'stiffness_from_sigma', 'constant_stiffness', 'CONSTANT_MODES',
+__all__ = ['as_matrix6', 'StiffnessParams', 'stiffness_from_sigma', 'constant_stiffness',
+           'CONSTANT_MODES',
            'STIFFNESS_MODELS', 'COVARIANCE_PAIRS', 'covariance_blocks', 'covariance_pairs',
            'stiffness_full', 'diagonal_matrices']
 
@@ -188,3 +189,10 @@ def diagonal_matrices(k):
     idx = np.arange(6)
     out[..., idx, idx] = k
     return out
+
+
+def as_matrix6(k):
+    """A stiffness as its (6, 6) matrix [N/m, Nm/rad]: 6 values are its diagonal, 36 the
+    matrix row major (the two forms a setpoint or a model carries)."""
+    k = np.asarray(k, dtype=float)
+    return np.diag(k.ravel()) if k.size == 6 else k.reshape(6, 6)

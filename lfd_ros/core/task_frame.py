@@ -17,6 +17,7 @@ board in both sessions gives both poses instead. Pure numpy.
 import numpy as np
 
 from lfd_ros.core import quaternion as Q
+from lfd_ros.core.stiffness import as_matrix6
 
 __all__ = ['TaskFrameMap', 'demonstrated_surface_pose']
 
@@ -78,8 +79,7 @@ class TaskFrameMap:
 
     def stiffness(self, k):
         """``R6 K R6^T`` (6, 6) of a stiffness (6,) diagonal or (6, 6)."""
-        k = np.asarray(k, dtype=float)
-        k = np.diag(k) if k.shape == (6,) else k.reshape(6, 6)
+        k = as_matrix6(k)
         return self._r6 @ k @ self._r6.T
 
     def frame(self, quaternion=None):

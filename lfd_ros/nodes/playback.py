@@ -126,6 +126,7 @@ from visualization_msgs.msg import MarkerArray
 from lfd_ros.core import quaternion as Q
 from lfd_ros.core.dmp import tracking_error
 from lfd_ros.core.constraint_frame import frames_from_profile
+from lfd_ros.core.stiffness import as_matrix6
 from lfd_ros.core.visual import setpoint_shapes
 from lfd_ros.core.task_frame import TaskFrameMap, demonstrated_surface_pose
 from lfd_ros.core.control.crisp import (CRISP_MAX_CROSS, CRISP_MAX_ROTATIONAL,
@@ -669,7 +670,7 @@ class Playback(Node):
             k = tf.stiffness(k)
         if run.markers_every and run.k % run.markers_every == 0 and \
                 self._pub_markers.get_subscription_count():
-            k3 = (np.diag(k) if k.ndim == 1 else k.reshape(6, 6))[:3, :3]
+            k3 = as_matrix6(k)[:3, :3]
             self._pub_markers.publish(marker_array(
                 setpoint_shapes(pos, quat, k3, w[:3]), frame, stamp, clear=False))
         c = run.crisp

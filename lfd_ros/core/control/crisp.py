@@ -29,6 +29,8 @@ selection S, 1 = force-controlled axis):
 """
 import numpy as np
 
+from lfd_ros.core.stiffness import as_matrix6
+
 __all__ = ['CRISP_MAX_TRANSLATIONAL', 'CRISP_MAX_ROTATIONAL', 'CRISP_MAX_CROSS',
            'clamp_stiffness', 'crisp_stiffness', 'crisp_wrench']
 
@@ -82,7 +84,7 @@ def clamp_stiffness(k, max_translational=CRISP_MAX_TRANSLATIONAL,
     ndarray (6, 6), exactly symmetric.
     """
     k = np.asarray(k, dtype=float)
-    k = np.diag(k) if k.size == 6 else k.reshape(6, 6)
+    k = as_matrix6(k)
     if not np.all(np.isfinite(k)):
         raise ValueError('stiffness: non-finite value')
     k = 0.5 * (k + k.T)
@@ -126,7 +128,7 @@ def crisp_stiffness(k, selection, rotation=None, force_axis_stiffness=0.0,
     ndarray (6, 6), symmetric PSD within the limits.
     """
     k = np.asarray(k, dtype=float)
-    k = np.diag(k) if k.size == 6 else k.reshape(6, 6)
+    k = as_matrix6(k)
     s = np.asarray(selection, dtype=float).ravel()
     if s.size != 6:
         raise ValueError(f'selection: {s.size} values, expected 6')
