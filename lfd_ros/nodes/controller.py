@@ -19,7 +19,6 @@ the ``/joint_states`` stamps (simulated or robot time) [s].
 import time
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from geometry_msgs.msg import PoseStamped, QuaternionStamped, WrenchStamped
 from sensor_msgs.msg import JointState
@@ -35,10 +34,11 @@ from lfd_ros.core.control.lockstep import LockstepSync
 from lfd_ros.core.control.reference import Reference
 from lfd_ros.core.control.setpoints import LatestBefore
 from lfd_ros.core.timing import TickStats
+from lfd_ros.nodes import controller_rt
 from lfd_ros.nodes.controller_stats import ControllerStats
 from lfd_ros.nodes.controller_safety import ControllerSafety
 from lfd_ros.nodes.controller_params import (NODE, PARAMS, PARAMS_SOURCE, RUNTIME_PARAMS,
-                                             build_law, nullspace_posture,
+                                             build_law, nullspace_posture, set_parameters,
                                              task_tool_selection)
 from lfd_ros.ros.realtime import RealtimeSettings, enter_realtime
 from lfd_ros.ros.conversions import (float_array_from_msg, pose_from_msg,
@@ -117,18 +117,23 @@ class ControllerNode(Node):
         self.rt_settings = RealtimeSettings.from_params(self.params)
         self.rt_grant = None
         self.reporter = ControllerStats(self)
+        # the C tick thread (takes the states, publishes the torques), or None: the Python tick
+        self.rt = controller_rt.backend(self, g('tick_backend'))
         # -- ROS I/O ------------------------------------------------------------------
-        # the serialized command, refilled per tick (lfd_ros.ros.cdr)
-        self._cmd_writer = MessageWriter.float64_array(Float64MultiArray, n, serialize_message)
-        self.pub_cmd = self.create_publisher(
-            Float64MultiArray, g('command_topic'),
-            qos.COMMAND if g('command_reliability') == 'reliable' else qos.COMMAND_LATEST)
         self.pub_stats = self.create_publisher(String, 'lfd/controller/stats', qos.LATCHED)
-        # raw: the tick reads the serialized state itself (lfd_ros.ros.cdr: rclpy's message
-        # conversion would cost a sizeable part of the tick)
-        self._js_sub = self.create_subscription(JointState, g('joint_state_topic'),
-                                                self.on_joint_state, qos.STATE, raw=True)
-        self.joints.topic = self._js_sub.topic_name       # named in its errors
+        self.joint_state_topic = self.resolve_topic_name(g('joint_state_topic'))
+        self.joints.topic = self.joint_state_topic        # named in its errors
+        if self.rt is None:
+            # the serialized command, refilled per tick (lfd_ros.ros.cdr)
+            self._cmd_writer = MessageWriter.float64_array(Float64MultiArray, n,
+                                                           serialize_message)
+            self.pub_cmd = self.create_publisher(
+                Float64MultiArray, g('command_topic'),
+                qos.COMMAND if g('command_reliability') == 'reliable' else qos.COMMAND_LATEST)
+            # raw: the tick reads the serialized state itself (lfd_ros.ros.cdr: rclpy's
+            # message conversion would cost a sizeable part of the tick)
+            self.create_subscription(JointState, g('joint_state_topic'), self.on_joint_state,
+                                     qos.STATE, raw=True)
         # the F/T wrench is only needed on force-controlled axes: without any, the 1 kHz
         # subscription (half of the node's callbacks) is not created
         self._ft_sub = None
@@ -143,14 +148,15 @@ class ControllerNode(Node):
         self.create_subscription(QuaternionStamped, g('constraint_frame_topic'),
                                  self.on_constraint_frame, qos.SETPOINT)
         self.create_timer(g('stats_period'), self.report)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(lambda params: set_parameters(self, params))
         self.get_logger().info(
             f'controller: tool={self.tool} task={task or "-"} S={self.law.s.tolist()} '
             f'constraint frame (w, x, y, z)={np.round(self.law.frame, 6).tolist()} '
             f'force kp={self.law.force_pi.kp.tolist()} ki={self.law.force_pi.ki.tolist()} '
             f'watchdog={self.timeout}s timing={g("interpolation.timing")} joints '
-            f'{self.joint_names[0]}..{self.joint_names[-1]} on {self._js_sub.topic_name}, '
-            f'commands on {self.pub_cmd.topic_name}')
+            f'{self.joint_names[0]}..{self.joint_names[-1]} on {self.joint_state_topic}, '
+            f'commands on {self.resolve_topic_name(g("command_topic"))}, tick '
+            f'{"C thread" if self.rt else "Python"}')
 
     # -- parameters ---------------------------------------------------------------------
     def _p(self, name):
@@ -170,37 +176,9 @@ class ControllerNode(Node):
 
     def _ensure_ft_subscription(self):
         if self._ft_sub is None and np.any(self.law.s):
-            self._ft_sub = self.create_subscription(WrenchStamped, 'ft_sensor/wrench',
-                                                    self.on_ft, qos.STAMPED_SAMPLES)
+            self._ft_sub = True if self.rt else self.create_subscription(   # (C: its own)
+                WrenchStamped, 'ft_sensor/wrench', self.on_ft, qos.STAMPED_SAMPLES)
             self.sync.ft_stream = True
-
-    def _on_set_parameters(self, params):
-        for p in params:
-            if p.name not in RUNTIME_PARAMS:
-                return SetParametersResult(successful=False, reason=(
-                    f'{p.name} is read at start-up; runtime changes: {", ".join(RUNTIME_PARAMS)}'))
-            try:
-                if p.name == 'selection':
-                    self.law.set_selection(p.value)
-                    self._ensure_ft_subscription()
-                elif p.name in ('force_feedback.kp', 'force_feedback.ki'):
-                    v = np.asarray(p.value, float)
-                    if v.size != 6 or not np.all(np.isfinite(v)) or np.any(v < 0):
-                        raise ValueError('needs 6 non-negative values')
-                    pi = self.law.force_pi
-                    (pi.kp if p.name.endswith('kp') else pi.ki)[:] = v
-                    pi.reset()
-                elif p.name == 'watchdog_timeout':
-                    self.timeout = float(p.value)
-                    self.ref.set_timeout(self.timeout)
-                elif p.name == 'constraint_frame':
-                    # takes effect at once, as selection does: the frame stream is dropped
-                    self.frame_default = self._frame_param(list(p.value))
-                    self.ref.reset_frame(self.frame_default)
-                self.params[p.name] = p.value
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
-        return SetParametersResult(successful=True)
 
     # -- inputs ---------------------------------------------------------------------------
     def _reject(self, key, exc):
@@ -212,10 +190,14 @@ class ControllerNode(Node):
             self.get_logger().warn(f'{key.replace("_", " ")}: {exc} '
                                    f'({self.counts[key]} so far)')
 
+    def _started(self):
+        """Setpoints are taken: after the first robot state (nothing to refer to before)."""
+        return self.t_now is not None if self.rt is None else self.rt.ctl.started
+
     def _setpoint(self, msg, parse, rejected):
-        """``parse(msg)`` of a setpoint (base axes), or None: before the first robot state
-        (nothing to refer to), or malformed (counted under ``rejected``, logged, dropped)."""
-        if self.t_now is None:
+        """``parse(msg)`` of a setpoint (base axes), or None: before the first robot state,
+        or malformed (counted under ``rejected``, logged, dropped)."""
+        if not self._started():
             return None
         try:
             fid = msg.header.frame_id
@@ -226,35 +208,46 @@ class ControllerNode(Node):
             self._reject(rejected, exc)
             return None
 
+    def _push(self, key, stamp, value):
+        """An accepted setpoint (stamp [s]) into the C tick's reference or the Python one
+        (a pose: (position, quaternion))."""
+        if self.rt is not None:            # (the C tick logs the start of the setpoints)
+            self.rt.push(key, stamp, value, time.monotonic())
+        elif key == 'pose':
+            if self.ref.push_pose(stamp, value[0], value[1], self.t_now):
+                self.get_logger().info(f'setpoints active at t = {self.t_now:.3f} s')
+            self.sync.on_pose_setpoint(stamp)
+        elif key == 'wrench':
+            self.ref.push_wrench(stamp, value, self.t_now)
+        elif key == 'frame':
+            self.ref.push_frame(stamp, value, self.t_now)
+        else:
+            self.ref.push_stiffness(value, self.t_now)
+
     def on_desired_pose(self, msg):
         pose = self._setpoint(msg, pose_from_msg, 'rejected_pose')
-        if pose is None or not self.safety.accepts('pose'):
-            return
-        stamp = stamp_to_sec(msg.header.stamp)
-        if self.ref.push_pose(stamp, pose[0], pose[1], self.t_now):
-            self.get_logger().info(f'setpoints active at t = {self.t_now:.3f} s')
-        self.sync.on_pose_setpoint(stamp)
+        if pose is not None and self.safety.accepts('pose'):
+            self._push('pose', stamp_to_sec(msg.header.stamp), pose)
 
     def on_desired_wrench(self, msg):
         w = self._setpoint(msg, wrench_from_msg, 'rejected_wrench')
         if w is not None and self.safety.accepts('wrench'):
-            self.ref.push_wrench(stamp_to_sec(msg.header.stamp), self.safety.wrench(w),
-                                 self.t_now)
+            self._push('wrench', stamp_to_sec(msg.header.stamp), self.safety.wrench(w))
 
     def on_constraint_frame(self, msg):
         quat = self._setpoint(msg, quaternion_from_msg, 'rejected_frame')
         if quat is not None and self.safety.accepts('frame'):
-            self.ref.push_frame(stamp_to_sec(msg.header.stamp), quat, self.t_now)
+            self._push('frame', stamp_to_sec(msg.header.stamp), quat)
 
     def on_stiffness(self, msg):
-        if self.t_now is None or not self.safety.accepts('stiffness'):
+        if not self._started() or not self.safety.accepts('stiffness'):
             return
         try:   # above stiffness_max_*: clamped (by eigenvalue), not rejected
             k = stiffness_matrix(float_array_from_msg(msg, (6, 36)))
         except ValueError as exc:
             self._reject('rejected_stiffness', exc)
             return
-        self.ref.push_stiffness(self.safety.stiffness(k), self.t_now)
+        self._push('stiffness', 0.0, self.safety.stiffness(k))
 
     def on_ft(self, msg):
         try:
@@ -369,11 +362,16 @@ class ControllerNode(Node):
 
     # -- the tick thread ----------------------------------------------------------------
     def run(self, executor, should_stop):
-        """Spin on this thread, which runs the tick: real-time settings first."""
+        """Spin on this thread, which runs the tick (or starts the C tick thread): real-time
+        settings first, to the thread that ticks."""
+        if self.rt is not None:
+            self.rt.ctl.start()
         self.rt_grant = enter_realtime(self, executor, self.rt_settings,
-                                       'lfd_controller tick thread')
+                                       'lfd_controller tick thread',
+                                       tid=self.rt.ctl.tid if self.rt else 0)
         log = self.get_logger()
-        log.info(f'control law backend: {self.law.backend}')
+        log.info(f'control law backend: {self.law.backend}'
+                 f'{", C tick thread on rcl" if self.rt else ""}')
         if self.law.backend != 'c':
             log.warn('control law: the compiled backend lfd_ros.core.control._fastlaw is not built '
                      '(reinstall lfd_ros with a C compiler); the numpy law is many times '
@@ -382,6 +380,8 @@ class ControllerNode(Node):
 
     def on_exit(self):   # at shutdown (lfd_ros.ros.node): the final statistics
         self.report(final=True)
+        if self.rt is not None:          # its rcl entities go before the node
+            self.rt.close()
 
     # -- statistics (lfd_ros.nodes.controller_stats) -----------------------------------
     def stats_dict(self, since_mark=False):

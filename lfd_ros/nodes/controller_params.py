@@ -13,7 +13,7 @@ from lfd_ros.ros.parameters import ParamSpec
 from lfd_ros.nodes.controller_safety import SAFETY_PARAMS
 
 __all__ = ['NODE', 'PARAMS', 'PARAMS_SOURCE', 'RUNTIME_PARAMS', 'JOINT_NAMES',
-           'task_tool_selection', 'nullspace_posture', 'build_law']
+           'task_tool_selection', 'nullspace_posture', 'build_law', 'set_parameters']
 
 NODE = 'controller'
 # the simulated arm's joints, robot_model.JOINT_NAMES (robot_model imports Pinocchio, which
@@ -102,6 +102,11 @@ PARAMS = {
                                 1000, 10_000_000),
     'stats_file': ParamSpec('', "write the final statistics as JSON to this path at exit "
                             "('' = no)"),
+    'tick_backend': ParamSpec(
+        'python', 'what runs the 1 kHz tick: c = a C thread on rcl (lfd_ros/ros/'
+        '_rtcontroller.c: takes the joint states and F/T readings, publishes the torques, no '
+        'Python on the way), python = the rclpy tick (the reference), auto = c where it is '
+        'built (else python, with a warning)', choices=('auto', 'c', 'python')),
     # real-time settings of the tick thread, named as ros2_control's controller manager
     # names them (a refused one gives a warning and the node runs on; README "Real-time")
     'thread_priority': ParamSpec(50, 'SCHED_FIFO priority of the thread that runs the tick '
@@ -171,3 +176,43 @@ def build_law(config, selection=(0, 0, 0, 0, 0, 0), q_nullspace=None, constraint
         config, n_joints=len(rm.JOINT_NAMES), selection=selection_matrix(selection),
         q_nullspace=q_nullspace, friction_coulomb=rm.JOINT_FRICTION,
         friction_viscous=rm.JOINT_DAMPING, constraint_frame=constraint_frame)
+
+
+def _set_parameter(node, name, value):
+    """One runtime parameter into the node's law and reference (ValueError: refused)."""
+    if name == 'selection':
+        node.law.set_selection(value)
+        node._ensure_ft_subscription()
+    elif name in ('force_feedback.kp', 'force_feedback.ki'):
+        v = np.asarray(value, float)
+        if v.size != 6 or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError('needs 6 non-negative values')
+        pi = node.law.force_pi
+        (pi.kp if name.endswith('kp') else pi.ki)[:] = v
+        pi.reset()
+    elif name == 'watchdog_timeout':
+        node.timeout = float(value)
+        node.ref.set_timeout(node.timeout)
+    elif name == 'constraint_frame':
+        # takes effect at once, as selection does: the frame stream is dropped
+        node.frame_default = node._frame_param(list(value))
+        node.ref.reset_frame(node.frame_default)
+
+
+def set_parameters(node, params):
+    """lfd_controller's parameter callback: the RUNTIME_PARAMS change at once (between two
+    ticks of the C tick thread, which waits meanwhile); the others are refused."""
+    from rcl_interfaces.msg import SetParametersResult
+    from lfd_ros.nodes import controller_rt
+    for p in params:
+        if p.name not in RUNTIME_PARAMS:
+            return SetParametersResult(successful=False, reason=(
+                f'{p.name} is read at start-up; runtime changes: {", ".join(RUNTIME_PARAMS)}'))
+        try:
+            with controller_rt.guard(node.rt):
+                _set_parameter(node, p.name, p.value)
+                controller_rt.parameter_set(node, p.name)
+            node.params[p.name] = p.value
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
+    return SetParametersResult(successful=True)

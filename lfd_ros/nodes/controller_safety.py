@@ -148,6 +148,8 @@ class ControllerSafety:
     def on_reflex(self, msg):
         # DiagnosticStatus.level is a byte (b'\x02' = ERROR); WARN / STALE do not hold
         error = msg.level == DiagnosticStatus.ERROR
+        if self.node.rt is not None:         # the C tick holds the pose itself
+            self.node.rt.command('reflex', [float(error)])
         if self.reflex.on_status(error, msg.message):
             self.counts['reflexes'] += bool(error)
             log = self.node.get_logger()

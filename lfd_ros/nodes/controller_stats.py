@@ -26,9 +26,12 @@ class ControllerStats:
         """Timing (since the last report's mark, or all) and every counter."""
         nd = self.node
         law = nd.law
+        if nd.rt is not None:                # the C tick's counters and times into the node's
+            from lfd_ros.nodes.controller_rt import refresh
+            refresh(nd, nd.rt)
         d = {'node': nd.get_name(), 'wall_time_s': time.monotonic() - self._t_start_wall,
              'tank_energy_J': law.tank.energy, 'overruns': nd.stats.missed,
-             'law_backend': law.backend,
+             'law_backend': law.backend, 'tick_backend': 'c' if nd.rt else 'python',
              'constraint_frame': [round(float(v), 9) for v in law.frame[[1, 2, 3, 0]]],
              'realtime': nd.rt_grant.as_dict() if nd.rt_grant else None}
         d.update(nd.stats.summary(since_mark))

@@ -216,8 +216,9 @@ def _read_back(tid, grant):
     grant.cpus = tuple(sorted(os.sched_getaffinity(tid)))
 
 
-def apply_realtime(settings, what='loop', middleware=True):
-    """Apply ``settings`` to the calling thread (and the middleware receive threads).
+def apply_realtime(settings, what='loop', middleware=True, tid=0):
+    """Apply ``settings`` to the calling thread, or thread ``tid`` (a C loop thread), and
+    the middleware receive threads.
 
     Parameters
     ----------
@@ -226,6 +227,8 @@ def apply_realtime(settings, what='loop', middleware=True):
         Name of the loop for the warnings (e.g. ``'lfd_controller tick'``).
     middleware : bool
         Also set the middleware receive threads (:func:`middleware_threads`) alike.
+    tid : int
+        Linux thread id of the loop (0: the calling thread).
 
     Returns
     -------
@@ -248,30 +251,30 @@ def apply_realtime(settings, what='loop', middleware=True):
                                   f'fault in the loop. To {HOW_TO_GRANT}')
     if settings.cpu_affinity:
         try:
-            os.sched_setaffinity(0, settings.cpu_affinity)
+            os.sched_setaffinity(tid, settings.cpu_affinity)
         except OSError as exc:
             grant.warnings.append(f'{what}: cpu_affinity {list(settings.cpu_affinity)} '
                                   f'refused ({exc.strerror}); the loop may run on any CPU')
     if settings.thread_priority > 0:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.thread_priority))
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(settings.thread_priority))
         except OSError as exc:
             grant.warnings.append(
                 f'{what}: thread_priority {settings.thread_priority} refused (SCHED_FIFO: '
                 f'{exc.strerror}); the loop runs with normal scheduling and will miss '
                 f'cycles on a loaded machine. To {HOW_TO_GRANT}')
-    _read_back(0, grant)
+    _read_back(tid, grant)
     if middleware and (grant.policy == 'SCHED_FIFO' or settings.cpu_affinity):
         # one level above the loop: a message for the loop is delivered even while the
         # loop itself runs (it may spin to its deadline)
         rx = RealtimeSettings(min(grant.priority + 1, 99) if grant.policy == 'SCHED_FIFO'
                               else 0, grant.cpus if settings.cpu_affinity else (), False)
-        me = threading.get_native_id()
-        for tid in middleware_threads():
-            if tid == me:
+        me = tid or threading.get_native_id()
+        for rx_tid in middleware_threads():
+            if rx_tid == me:
                 continue
             try:
-                _set_thread(tid, rx)
+                _set_thread(rx_tid, rx)
                 grant.rx_threads += 1
             except OSError:
                 continue                  # a thread that ended, or one the OS protects

@@ -494,19 +494,22 @@ class HybridForceImpedanceLaw:
         """:meth:`compute` on the arrays given to :meth:`bind` (``use_twist`` /
         ``use_accel`` False: as if ``twist_d`` / ``accel_d`` were None)."""
         self.last.nonfinite = False
-        sc, tank, filt, last = self._sc, self.tank, self.force_filter, self.last
-        sc[_SC_TANK], sc[_SC_FILTER_INITIALIZED] = tank.energy, filt.initialized
-        sc[_SC_HAS_PREV], sc[_SC_FREEZE] = self.has_prev, last.saturated
+        self.sync_state_slots()
         status = self._ws.compute(dt, use_twist, use_accel)
         if self._after_fast(status):
             return self.tau
         return self._finish(False, self._bound_gravity, dt)
 
+    def sync_state_slots(self):
+        """The scalar state (tank energy, filter and rate-limiter flags, the freeze) into the
+        compiled tick's slots, before a compiled tick."""
+        sc = self._sc
+        sc[_SC_TANK], sc[_SC_FILTER_INITIALIZED] = self.tank.energy, self.force_filter.initialized
+        sc[_SC_HAS_PREV], sc[_SC_FREEZE] = self.has_prev, self.last.saturated
+
     def _compute_fast(self, *args):
         """The tick in ``lfd_ros.core.control._fastlaw``; True if it produced the (limited) torque."""
-        sc, tank, filt, last = self._sc, self.tank, self.force_filter, self.last
-        sc[_SC_TANK], sc[_SC_FILTER_INITIALIZED] = tank.energy, filt.initialized
-        sc[_SC_HAS_PREV], sc[_SC_FREEZE] = self.has_prev, last.saturated
+        self.sync_state_slots()
         head = self._state_arrays()
         inputs, dt = list(args[:_N_IN]), float(args[_N_IN])            # ARG_SLOTS order
         try:
