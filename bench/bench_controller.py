@@ -17,7 +17,10 @@ drifts from minute to minute:
    (``cpu_affinity``: the last CPU), every other
    process on the others (:func:`lfd_ros.ros.realtime.cpu_layout`) -- what lfd-experiment's
    realtime check does; ``on, sim spins``: the same with lfd_sim's loop spinning to its
-   deadlines at normal priority (``busy_wait``); ``on, own cores``: a core each.
+   deadlines at normal priority (``busy_wait``); ``on, own cores``: a core each; all of
+   these with the Python tick (``tick_backend: python``);
+5. the C tick thread (``tick_backend: c``, lfd_ros/ros/_rtcontroller.c): settings off,
+   settings on (the pair on one core), a core each.
 
 Each node run has a setpoint publisher at 100 Hz (desired pose = the start pose,
 constant stiffness), as lfd_playback would send. Printed for each: command period mean,
@@ -269,9 +272,13 @@ def main(argv=None):
     base, _ = run_baseline(args.baseline_seconds, tmp)
     runs = {}
     # best-effort commands: the realtime sim takes the newest one anyway (a cheaper write)
+    py = {'tick_backend': 'python'}
     on = {'thread_priority': 50, 'lock_memory': True, 'cpu_affinity': list(loop_cpus),
-          'others': other_cpus, 'controller': {'command_reliability': 'best_effort'}}
-    for name, rt in (('settings off', {'thread_priority': 0, 'lock_memory': False}),
+          'others': other_cpus,
+          'controller': {'command_reliability': 'best_effort', 'tick_backend': 'python'}}
+    c_on = dict(on, controller={'command_reliability': 'best_effort', 'tick_backend': 'c'})
+    for name, rt in (('settings off', {'thread_priority': 0, 'lock_memory': False,
+                                       'controller': py}),
                      # the pair on one core, the sim one priority level below the controller
                      # (lfd-experiment's realtime check)
                      ('settings on', dict(on, sim={'thread_priority': 49})),
@@ -281,7 +288,14 @@ def main(argv=None):
                                                      'busy_wait': True})),
                      ('on, own cores', dict(on, others=None,
                                             cpu_affinity=list(split['controller']),
-                                            sim={'cpu_affinity': list(split['sim'])}))):
+                                            sim={'cpu_affinity': list(split['sim'])})),
+                     # the C tick thread (tick_backend c), the same layouts
+                     ('C, settings off', {'thread_priority': 0, 'lock_memory': False,
+                                          'controller': {'tick_backend': 'c'}}),
+                     ('C, settings on', dict(c_on, sim={'thread_priority': 49})),
+                     ('C, own cores', dict(c_on, others=None,
+                                           cpu_affinity=list(split['controller']),
+                                           sim={'cpu_affinity': list(split['sim'])}))):
         runs[name] = run_controller(args.seconds, tmp, name.replace(' ', '_'), rt)
     floor_off.append(_c_floor(fs, tmp))
     floor_on.append(_c_floor(fs, tmp, loop_cpus, 50))
@@ -296,13 +310,20 @@ def main(argv=None):
             continue
         print(_fmt(f'lfd_controller, {name}', ctl))
         print(f'{"":24s} stale-command holds in lfd_sim: {stale}; granted: controller '
-              f'{_grant(ctl)}; lfd_sim {_grant(sim_st)}; law backend {ctl.get("law_backend")}')
+              f'{_grant(ctl)}; lfd_sim {_grant(sim_st)}; law backend {ctl.get("law_backend")}'
+              f', tick {ctl.get("tick_backend")}')
         print(f'{"":24s} memory [MB] ' + '; '.join(
             f'{node}: RSS {m.get("rss", 0) / 2**20:.0f}, pinned (Locked) '
             f'{m.get("locked", 0) / 2**20:.0f}, VmLck {m.get("vm_locked", 0) / 2**20:.0f}'
             for node, m in ctl.get('memory', {}).items()))
-    ctl = runs['settings on'][0]
     floor = f_on or f_off
+    for which in ('settings on', 'C, settings on', 'C, own cores'):
+        _targets(which, runs, floor)
+
+
+def _targets(which, runs, floor):
+    """The issue's targets for run ``which``, against the floor of the same bench."""
+    ctl = runs[which][0]
     if not (ctl and floor):
         return
     checks = [
@@ -312,16 +333,17 @@ def main(argv=None):
          max(0.3, 1.5 * floor['period_p99_jitter_ms'])),
         ('|mean period - 1 ms| <= 0.005 ms', abs(ctl['period_mean_ms'] - 1.0), 0.005),
         ('longest period < 5 ms', ctl['period_max_ms'], 5.0),
-        ('stale-command holds == 0', runs['settings on'][1], 0),
-        ('compute p50 <= 150 us', 1e3 * ctl['compute_p50_ms'], 150.0),
-        ('compute p99 <= 300 us', 1e3 * ctl['compute_p99_ms'], 300.0),
+        ('stale-command holds == 0', runs[which][1], 0),
+        ('compute p50 <= 50 us', 1e3 * ctl['compute_p50_ms'], 50.0),
+        ('compute p99 <= 150 us', 1e3 * ctl['compute_p99_ms'], 150.0),
     ]
-    off = (runs['settings off'][0] or {}).get('memory', {})
+    off = (runs['C, settings off' if which.startswith('C') else 'settings off'][0]
+           or {}).get('memory', {})
     for node, m in ctl.get('memory', {}).items():
         if node in off and off[node].get('rss'):
             checks.append((f'{node} pinned <= 1.3x its RSS with the lock off',
                            m.get('locked', 0) / 2**20, 1.3 * off[node]['rss'] / 2**20))
-    print('targets (settings on, against the floor of this run, FIFO pinned):')
+    print(f'targets ({which}, against the floor of this run, FIFO pinned):')
     for what, value, limit in checks:
         ok = value <= limit
         print(f'  {"met    " if ok else "NOT met"} {what}: {value:.4g} (limit {limit:.4g})')

@@ -197,6 +197,11 @@ controller:
     stats_capacity: 600000
     # write the final statistics as JSON to this path at exit ('' = no)
     stats_file: ''
+    # what runs the 1 kHz tick: c = a C thread on rcl (lfd_ros/ros/_rtcontroller.c:
+    # takes the joint states and F/T readings, publishes the torques, no Python on the
+    # way), python = the rclpy tick (the reference), auto = c where it is built (else
+    # python, with a warning)
+    tick_backend: python
     # SCHED_FIFO priority of the thread that runs the tick (and of the middleware
     # threads that deliver its messages); 0 = normal scheduling
     thread_priority: 50

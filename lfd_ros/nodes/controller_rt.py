@@ -17,7 +17,7 @@ import os
 import numpy as np
 import rclpy  # noqa: F401 - loads librcl and the middleware the C module links against
 
-__all__ = ['available', 'why_unavailable', 'mujoco_handles', 'config_for', 'RtTick', 'backend',
+__all__ = ['available', 'why_unavailable', 'mujoco_handles', 'tcp_pose', 'config_for', 'RtTick', 'backend',
            'guard', 'parameter_set', 'refresh']
 
 try:
@@ -71,6 +71,19 @@ def mujoco_handles(urdf, body='tcp'):
             raise ValueError(f'C tick model: mjData.{name} is not contiguous float64')
         handles[name] = arr.ctypes.data
     return (model, data, lib), handles
+
+
+def tcp_pose(urdf, q):
+    """The TCP pose (position [m], quaternion (w, x, y, z)) at q [rad] by the C tick's model:
+    where the C tick holds the arm it starts on (rounding-apart from Pinocchio's; a test
+    that needs the very value the tick holds takes it from here)."""
+    import mujoco
+    from lfd_ros.core import quaternion as Q
+    (model, data, _), h = mujoco_handles(urdf)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    return data.xpos[h['body']].copy(), np.array(Q.from_matrix1(
+        data.xmat[h['body']].reshape(3, 3).tolist()))
 
 
 def _f64(values, shape=None):
@@ -239,9 +252,12 @@ def backend(node, choice):
         None if node._bound else 'the compiled law lfd_ros.core.control._fastlaw is not built')
     if why is None:
         try:
-            return RtTick(node)
+            rt = RtTick(node)
         except ValueError as exc:
             why = str(exc)
+        else:   # its counters and events (the log lines) at 10 Hz, not only with the stats
+            node.create_timer(0.1, lambda: refresh(node, rt))
+            return rt
     if choice == 'c':
         raise ValueError(f'controller: tick_backend c: {why} (reinstall lfd_ros with a C '
                          'compiler; tick_backend python runs the Python tick)')

@@ -341,14 +341,14 @@ def cpu_layout(mode='auto', n_cpus=None):
     return {'sim': (cpus[0],), 'controller': (cpus[-1],), 'others': None}
 
 
-def enter_realtime(node, executor, settings, what):
-    """Make the calling thread -- the one that spins ``executor`` -- the node's real-time
-    loop: let the executor start its helper threads first (so that they keep normal
-    scheduling), apply ``settings`` (:func:`apply_realtime`), quiet the interpreter
-    (:func:`quiet_python`) and log what was granted, one warning per refused setting.
-    Returns the :class:`Grant`."""
+def enter_realtime(node, executor, settings, what, tid=0):
+    """Make the calling thread -- the one that spins ``executor`` -- or the C thread ``tid``
+    the node's real-time loop: let the executor start its helper threads first (so that they
+    keep normal scheduling), apply ``settings`` (:func:`apply_realtime`), quiet the
+    interpreter (:func:`quiet_python`) and log what was granted, one warning per refused
+    setting. Returns the :class:`Grant`."""
     executor.spin_once(timeout_sec=0.0)
-    grant = apply_realtime(settings, what)
+    grant = apply_realtime(settings, what, tid=tid)
     grant.gc_frozen = quiet_python()
     log = node.get_logger()
     for w in grant.warnings:
