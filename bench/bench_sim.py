@@ -10,7 +10,9 @@ Prints, each with its ratio to 1 kHz real time:
    driven by a minimal torque-echo node in another process (it answers each
    /joint_states with a zero command; lfd_sim then publishes /clock and joint_states,
    wrench and pose only have no subscriber). Then with an echo that also subscribes to
-   the wrench, the pose and /clock, as a controller plus a recorder would.
+   the wrench, the pose and /clock, as a controller plus a recorder would. Then the real
+   pair, lfd_sim + lfd_controller, with the Python tick and with the C tick thread
+   (``tick_backend``), simulated steps per wall second from /clock.
 4. ``realtime``: ``lfd_sim`` in ``mode:=realtime`` with joint_states / wrench / pose at
    1000 / 500 / 250 Hz, received by a passive best-effort subscriber in this process:
    messages received per wall second and published per wall second (from the stamps),
@@ -154,6 +156,46 @@ def bench_lockstep(seconds, params, listen='minimal', domain_id=None):
             echo.wait()
 
 
+CLOCK_RATE = r'''
+import sys, time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rosgraph_msgs.msg import Clock
+from lfd_ros.ros import qos
+rclpy.init()
+node = rclpy.create_node('clock_rate')
+seen = []
+node.create_subscription(Clock, '/clock', lambda m: seen.append(
+    (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), qos.CLOCK)
+ex = EventsExecutor()
+ex.add_node(node)
+seconds = float(sys.argv[1])
+while not seen or seen[-1][1] < 0.5:          # the pair runs (past its start)
+    ex.spin_once(timeout_sec=0.1)
+w0, s0 = seen[-1]
+while time.monotonic() - w0 < seconds:
+    ex.spin_once(timeout_sec=0.1)
+w1, s1 = seen[-1]
+print('RATE', 1000.0 * (s1 - s0) / (w1 - w0))
+'''
+
+
+def bench_pair(seconds, backend):
+    """The real lockstep pair: lfd_sim + lfd_controller (``tick_backend``), simulated
+    steps per wall second (from /clock)."""
+    with ProcessGroup() as group:
+        group.start('lfd_sim', params={'mode': 'lockstep', 'scene': 'empty',
+                                       'stats_period': 10.0})
+        group.start('lfd_controller', params={'tick_backend': backend, 'thread_priority': 0,
+                                              'lock_memory': False, 'stats_period': 10.0})
+        probe = _python(CLOCK_RATE, [seconds], group.env)
+        try:
+            return _rate(probe, seconds + 90)
+        finally:
+            probe.kill()
+            probe.wait()
+
+
 REALTIME_RATES = {'joint_states': 1000.0, 'ft_sensor/wrench': 500.0, 'franka/ee_pose': 250.0}
 
 
@@ -214,7 +256,9 @@ def main(argv=None):
             ('ping-pong round trip (baseline)', bench_ping_pong(args.seconds)),
             ('lockstep: lfd_sim + minimal torque echo', bench_lockstep(args.seconds, {})),
             ('lockstep: echo also takes wrench/pose/clock',
-             bench_lockstep(args.seconds, {}, listen='full'))]
+             bench_lockstep(args.seconds, {}, listen='full')),
+            ('lockstep pair, lfd_controller Python tick', bench_pair(args.seconds, 'python')),
+            ('lockstep pair, lfd_controller C tick', bench_pair(args.seconds, 'c'))]
     print(f'{"":44s} {"steps/s":>10s} {"x 1 kHz":>8s} {"/ ping-pong":>11s}')
     ping = rows[1][1]
     for name, rate in rows:
@@ -223,6 +267,7 @@ def main(argv=None):
           f'{"published":>11s}')
     for topic, (received, published) in bench_realtime_rates(args.seconds).items():
         print(f'  {topic:42s} {REALTIME_RATES[topic]:10.0f} {received:8.0f} {published:11.0f}')
+    print(f'lockstep pair, C tick / Python tick: {rows[5][1] / rows[4][1]:.2f}')
     lockstep = rows[2][1]
     print(f'target lockstep >= 2 kHz: {"met" if lockstep >= 2000 else "NOT met"} '
           f'({lockstep / 1000:.2f} kHz); load average now {os.getloadavg()[0]:.2f}')
