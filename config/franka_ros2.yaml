@@ -11,6 +11,9 @@ controller:
     # stamped with the controller manager's time); /joint_states is a 30 Hz restamped merge
     # with the gripper and must not drive the loop
     joint_state_topic: franka/joint_states
+    # the tick as a C thread on rcl (docs/realtime.md): the 1 kHz loop without Python on
+    # the way; auto runs the Python tick, with a warning, where it was not built
+    tick_backend: auto
     # <arm_prefix><robot_type>_joint1..7 (fer_joint* on a FER); read by name, a state
     # without these names is rejected and logged
     joint_names: [fr3_joint1, fr3_joint2, fr3_joint3, fr3_joint4, fr3_joint5, fr3_joint6,

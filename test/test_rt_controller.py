@@ -147,6 +147,11 @@ def run_script(pair, tool, rng, lockstep=False, steps=3000):
             + rng.normal(0, 1e-4, 7)
         if i == 1200:                       # the same state again
             pair.state(js_bytes(t - dt, q, dq))
+        if 1300 <= i < 1310:                # other joints beside the arm's, in another order
+            order = [6, 2, 0, 5, 1, 4, 3]
+            names = ['panda_finger_joint1'] + [JOINT_NAMES[j] for j in order]
+            pair.state(js_bytes(t, np.r_[0.04, q[order]], np.r_[0.0, dq[order]], names))
+            continue
         if i == 1500:                       # malformed: a joint missing; then non-finite
             pair.state(js_bytes(t, q[:6], dq[:6], JOINT_NAMES[:6]))
             bad = q.copy()

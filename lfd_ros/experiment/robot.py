@@ -67,9 +67,11 @@ class RobotExperiment:
                   'lock_memory': False}
         cpus = None
         if name == 'realtime':            # the pair's core (see _realtime)
-            # best-effort commands: the realtime sim takes the newest (a cheaper write)
+            # best-effort commands: the realtime sim takes the newest (a cheaper write); the
+            # tick as a C thread where it is built (docs/realtime.md; the lockstep runs keep
+            # the Python tick, the reference)
             params.update(self.realtime_params, thread_priority=50,
-                          command_reliability='best_effort')
+                          command_reliability='best_effort', tick_backend='auto')
             cpus = self.realtime_cpus
         self.controller = g.start('lfd_controller', params_file=self._controller_files(
                                       variant, lockstep=name != 'realtime'),

@@ -95,6 +95,23 @@ enum {
     LFD_JS_NONFINITE = 4,      /* NaN or inf in a configured joint's position or velocity */
 };
 
+/* A float64 sequence of `count` values: its first byte's offset into *start, the reader
+ * past it; LFD_JS_LENGTHS for another count, LFD_JS_MALFORMED past the end. */
+static inline int lfd_cdr_f64_seq(lfd_cdr_in *c, uint32_t count, size_t *start)
+{
+    uint32_t k = lfd_cdr_u32(c);
+    if (c->bad)
+        return LFD_JS_MALFORMED;
+    lfd_cdr_align(c, 8);
+    *start = c->off;
+    if (k != count)
+        return LFD_JS_LENGTHS;
+    if (*start + 8 * (size_t)k > c->n)
+        return LFD_JS_MALFORMED;
+    c->off = *start + 8 * (size_t)k;
+    return LFD_JS_OK;
+}
+
 static inline int lfd_joint_reader_init(lfd_joint_reader *r, const char *const *names, int n)
 {
     if (n < 1 || n > LFD_CDR_MAX_JOINTS)
@@ -160,21 +177,12 @@ static inline int lfd_joint_reader_read(lfd_joint_reader *r, const uint8_t *buf,
             r->last_names_len = 0;
         }
     }
-    uint32_t kp = lfd_cdr_u32(&c);
-    if (c.bad)
-        return LFD_JS_MALFORMED;
-    lfd_cdr_align(&c, 8);
-    size_t p0 = c.off;
-    if (kp != count || p0 + 8 * (size_t)kp > size)
-        return kp != count ? LFD_JS_LENGTHS : LFD_JS_MALFORMED;
-    c.off = p0 + 8 * (size_t)kp;
-    uint32_t kv = lfd_cdr_u32(&c);
-    if (c.bad)
-        return LFD_JS_MALFORMED;
-    lfd_cdr_align(&c, 8);
-    size_t v0 = c.off;
-    if (kv != count || v0 + 8 * (size_t)kv > size)
-        return kv != count ? LFD_JS_LENGTHS : LFD_JS_MALFORMED;
+    size_t p0, v0;
+    int rc = lfd_cdr_f64_seq(&c, count, &p0);
+    if (rc == LFD_JS_OK)
+        rc = lfd_cdr_f64_seq(&c, count, &v0);
+    if (rc != LFD_JS_OK)
+        return rc;
     int finite = 1;
     for (int j = 0; j < r->n; j++) {
         memcpy(&q[j], buf + p0 + 8 * (size_t)r->perm[j], 8);
