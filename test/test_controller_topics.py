@@ -717,8 +717,13 @@ def test_selection_in_a_rotated_constraint_frame():
         c.pub_frame.publish(bad)
         c.frame = None                                    # the stream stops: held
         c.wait_sim(0.6)
-        w0 = c.stats['wall_time_s']
-        assert wait_until(lambda: c.stats['wall_time_s'] > w0, 15.0)
+        # the timeout comes a watchdog period (0.5 s) after the newest frame's place, which
+        # the client stamped ahead of its view of the clock: wait for the stats that count
+        # it and the two rejections (0 timeouts in the first stats after 0.6 s in one
+        # loaded run)
+        assert wait_until(lambda: c.stats.get('frame_timeouts', 0) >= 1
+                          and c.stats.get('rejected_frame', 0) >= 2, 30.0), \
+            {k: c.stats.get(k) for k in ('frame_timeouts', 'rejected_frame')}
         held = dict(c.stats)
         ok = c.set_parameters('controller', {'constraint_frame': [0.0, 0.0, 0.0, 1.0]})
         c.wait_sim(0.1)

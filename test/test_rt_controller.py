@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, QuaternionStamped, WrenchStamped
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
@@ -129,7 +129,9 @@ class Pair:
             nd.destroy_node()
 
 
-def run_script(pair, tool, rng, lockstep=False, steps=3000):
+def run_script(pair, tool, rng, lockstep=False, steps=3000, send_stamps=False):
+    """``send_stamps``: setpoints stamped when sent (crisp's publishers, arrival timing),
+    not 20 ms ahead (lfd_playback)."""
     rm = RobotModel(tool)
     q0 = np.asarray(HOME_Q['drawing' if tool == 'pen' else 'watering'], float)
     rm.update(q0, np.zeros(7))
@@ -161,7 +163,7 @@ def run_script(pair, tool, rng, lockstep=False, steps=3000):
             t0 -= 3.0
             t = t0 + i * dt
         if i % 10 == 0 and not 1700 <= i < 2100:      # setpoints stop for 0.4 s
-            ts = t + 0.02
+            ts = t if send_stamps else t + 0.02
             pos = p0 + np.array([0.0, 0.1 * np.sin(0.5 * (ts - t0)), 0.0])
             if 800 <= i < 900:
                 pos = pos + np.array([0.0, 0.0, 0.3])    # a far setpoint: limited, clipped
@@ -175,8 +177,16 @@ def run_script(pair, tool, rng, lockstep=False, steps=3000):
                 w = stamped(WrenchStamped(), ts)
                 fill_wrench_msg(w, [5.0 + np.sin(t), 0, 0, 0, 0, 0])
                 pair.setpoint('on_desired_wrench', w)
+        if tool == 'pen' and 500 <= i < 1400 and i % 20 == 0:   # a constraint frame stream
+            a = 0.2 * np.sin(2.0 * (t - t0))
+            f = stamped(QuaternionStamped(), t + 0.02)
+            f.quaternion.z, f.quaternion.w = float(np.sin(a / 2)), float(np.cos(a / 2))
+            pair.setpoint('on_constraint_frame', f)
         if i == 1000:
             pair.set('watchdog_timeout', 0.2)
+        if i == 2350 and tool == 'pen':     # S and its frame changed at run time
+            pair.set('selection', [1, 1, 0, 0, 0, 0])
+            pair.set('constraint_frame', [0.0, 0.0, float(np.sin(0.1)), float(np.cos(0.1))])
         if i in (2400, 2450):               # the arm's collision reflex, and its release
             pair.reflex(i == 2400)
         if i == 2300 and tool == 'pen':
@@ -198,17 +208,19 @@ PARAMS = {
 
 
 @needs_c
-@pytest.mark.parametrize('task,tool,lockstep', [
-    ('watering', 'watering_can', False), ('drawing', 'pen', False), ('drawing', 'pen', True)])
-def test_the_c_tick_publishes_the_python_ticks_torques(context, task, tool, lockstep):
+@pytest.mark.parametrize('task,tool,lockstep,timing', [
+    ('watering', 'watering_can', False, 'stamp'), ('drawing', 'pen', False, 'stamp'),
+    ('drawing', 'pen', True, 'stamp'), ('watering', 'watering_can', True, 'arrival')])
+def test_the_c_tick_publishes_the_python_ticks_torques(context, task, tool, lockstep, timing):
     params = PARAMS[task]()
-    params.update({'thread_priority': 0, 'lock_memory': False})
+    params.update({'thread_priority': 0, 'lock_memory': False,
+                   'interpolation.timing': timing})
     if lockstep:
         params.update(load_params(os.path.join(config_dir(), 'controller_lockstep.yaml'),
                                   'controller'))
     pair = Pair(context, params)
     try:
-        run_script(pair, tool, np.random.default_rng(5), lockstep)
+        run_script(pair, tool, np.random.default_rng(5), lockstep, send_stamps=timing == 'arrival')
         pair.compare()
         # every counter alike, and the script reached the branches it is there for
         controller_rt.refresh(pair.c, pair.c.rt)
@@ -221,8 +233,12 @@ def test_the_c_tick_publishes_the_python_ticks_torques(context, task, tool, lock
         for key in ('speed_limited_ticks', 'clipped_pose_ticks', 'reflex_ticks'):
             assert pair.c.safety.counts[key] > 0, key
         assert pair.c.ref.counts['watchdog_trips'] > 0
-        if lockstep:
+        if tool == 'pen':
+            assert pair.c.ref.counts['setpoints_frame'] > 0
+        if lockstep and tool == 'pen':
             assert pair.c.sync.counts['ft_sync_waits'] > 0
             assert pair.c.counts['stale_ft_ticks'] > 0
+        if lockstep and timing == 'arrival':
+            assert pair.c.sync.counts['setpoint_sync_waits'] > 0
     finally:
         pair.close()

@@ -17,8 +17,8 @@ import os
 import numpy as np
 import rclpy  # noqa: F401 - loads librcl and the middleware the C module links against
 
-__all__ = ['available', 'why_unavailable', 'mujoco_handles', 'tcp_pose', 'config_for', 'RtTick', 'backend',
-           'guard', 'parameter_set', 'refresh']
+__all__ = ['available', 'why_unavailable', 'mujoco_handles', 'tcp_pose', 'config_for', 'RtTick',
+           'backend', 'guard', 'parameter_set', 'refresh']
 
 try:
     from lfd_ros.ros import _rtcontroller

@@ -56,6 +56,7 @@ int lfd_ctl_init(lfd_ctl *c, const lfd_ctl_config *cfg, double *const *tab,
         return -1;
     }
     c->gap = 1.0;
+    c->sent = c->spacing = NAN;             /* None: no pose setpoint's send stamp yet */
     return 0;
 }
 
