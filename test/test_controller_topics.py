@@ -225,7 +225,7 @@ class SetpointClient:
             rows = [(t, w) for t, w in self.wrenches if t >= t0]
         return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
 
-    def set_parameters(self, node_name, values, timeout=10.0):
+    def set_parameters(self, node_name, values, timeout=10.0, attempts=3):
         cli = self.node.create_client(SetParameters, f'/{node_name}/set_parameters')
         assert cli.wait_for_service(timeout_sec=timeout), 'no set_parameters service'
         req = SetParameters.Request()
@@ -233,9 +233,14 @@ class SetpointClient:
             req.parameters.append(ParameterMsg(name=name, value=ParameterValue(
                 type=ParameterType.PARAMETER_DOUBLE_ARRAY,
                 double_array_value=[float(x) for x in v])))
-        fut = cli.call_async(req)
-        assert wait_until(fut.done, timeout), 'set_parameters: no response'
-        return [r.successful for r in fut.result().results]
+        # setting a parameter again is harmless: a reply lost on a loaded machine (to a
+        # server that had not yet discovered this client; no response in 10 s in one
+        # loaded run) is asked for again
+        for _ in range(attempts):
+            fut = cli.call_async(req)
+            if wait_until(fut.done, timeout):
+                return [r.successful for r in fut.result().results]
+        raise AssertionError(f'set_parameters: no response in {attempts} x {timeout} s')
 
     def close(self):
         self._stop = True
