@@ -17,6 +17,8 @@ import os
 import numpy as np
 import rclpy  # noqa: F401 - loads librcl and the middleware the C module links against
 
+from lfd_ros.core.control.law import SC_SLOTS
+
 __all__ = ['available', 'why_unavailable', 'mujoco_handles', 'tcp_pose', 'config_for', 'RtTick',
            'backend', 'guard', 'parameter_set', 'refresh']
 
@@ -97,7 +99,6 @@ def config_for(node, model_handles):
     arrays ``k_initial`` and ``pp`` are the law's own (read by the fallback path), so a
     selection change reaches the C tick."""
     g, law, sf = node._p, node.law, node.safety
-    on = sf.enabled
     jt = sf.joints
     return {
         'dt_nominal': node.dt_nominal, 'timeout': node.timeout,
@@ -117,14 +118,12 @@ def config_for(node, model_handles):
         'max_accel': sf.max_accel[0], 'max_angular_accel': sf.max_accel[1],
         'q_lower': _f64(jt.q_lower), 'q_upper': _f64(jt.q_upper), 'v_max': _f64(jt.v_max),
         'joint_band': jt.band, 'joint_repulsion': jt.max_torque,
-        'joint_velocity_fraction': g('limits.joint_velocity_fraction'),
-        'joint_damping': jt.gain if on else 0.0, 'joint_onset': _JOINT_ONSET,
+        'joint_velocity_fraction': jt.fraction, 'joint_damping': jt.gain,
+        'joint_onset': jt.onset,
         'torque_limits': _f64(law.torque_limits),
         'joint_names': list(node.joint_names), 'model': model_handles,
     }
 
-
-_JOINT_ONSET = 0.75       # JointLimitTerm's default onset (ControllerSafety uses it)
 
 
 def _type_support(msg_type):
@@ -222,7 +221,7 @@ def refresh(node, rt):
     for d, e in zip(durations, ends):
         node.stats.add(d, e)
     node.t_now = counts['t_now']
-    node.law.tank.energy = float(node.law._sc[0])       # SC slot 'tank'
+    node.law.tank.energy = float(node.law._sc[SC_SLOTS.index('tank')])
     log, ev = node.get_logger(), counts['events']
     pos = np.round(counts['tcp_position'], 4).tolist()
     if ev & 1:

@@ -183,6 +183,7 @@ class JointLimitTerm:
         self.v_max = np.asarray(v_max, float)
         self.band = float(band)
         self.max_torque = float(max_torque)
+        self.onset, self.fraction = float(onset), float(fraction)
         self.v_on = onset * fraction * self.v_max
         self.gain = float(gain)
         share = (np.ones(self.v_max.size) if torque_limits is None else
